@@ -1,0 +1,483 @@
+"""The Spline pytree: knot lookup, real-time scaling, evaluation and derivatives.
+
+A :class:`Spline` stores the frames only (knot times, points, derivatives) and the smoothing
+function; it caches nothing. Every segment is computed on demand from its two frames
+(Section 3, "local data"), so replacing a frame (:meth:`Spline.with_frame`) is an O(1) update
+that leaves every other segment bitwise unchanged, and gradients flow from any query back to
+the frames, the knot times and the parameters of φ.
+
+Extrapolation policy (``extrapolate=`` of :func:`interpolate`):
+  * ``"extend"`` (default): a query before t_0 or after t_{n−1} evaluates the first or last
+    segment's formula at τ < 0 or τ > 1 (as ``scipy.interpolate.PPoly``).
+  * ``"clamp"``: the query time is clamped to [t_0, t_{n−1}]: the curve is held at its end
+    points outside, and derivatives of order >= 1 are zero there.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import _taylor
+from ._smoothing import Smoothing
+from ._smoothing import smoothing as _make_smoothing
+from ._two_step import left_component, right_component, segment_point
+from .manifolds._base import Manifold, default_atol
+from .manifolds._euclidean import Euclidean
+
+__all__ = ["Spline", "interpolate", "validate"]
+
+_EXTRAPOLATE = ("extend", "clamp")
+
+
+def _is_concrete(*trees) -> bool:
+    return not any(isinstance(x, jax.core.Tracer) for x in jax.tree.leaves(trees))
+
+
+@jax.tree_util.register_pytree_node_class
+class Spline:
+    """A C^m two-step spline through frames (Problem P_k, Theorems 3.1, 4.1, 4.2).
+
+    Attributes:
+      times: knot times, shape ``(n,)``, strictly increasing.
+      points: points, shape ``(n, *manifold.point_shape)`` (a tuple of arrays on products).
+      derivatives: tuple of prescribed derivatives, orders 1..k, each shaped
+        ``(n, *manifold.tangent_shape)`` in the manifold's tangent coordinates.
+      smoothing: the smoothing function φ (a pytree).
+      m: smoothness order (static).
+      manifold: the manifold (static).
+      extrapolate: ``"extend"`` or ``"clamp"`` (static).
+
+    Build one with :func:`interpolate`. All arrays are pytree leaves; ``m``, the manifold and
+    the policy are static, so ``jax.jit``, ``jax.vmap`` and ``jax.grad`` apply directly.
+    """
+
+    def __init__(self, times, points, derivatives, smoothing, m, manifold, extrapolate="extend"):
+        self.times = times
+        self.points = points
+        self.derivatives = tuple(derivatives)
+        self.smoothing = smoothing
+        self.m = m
+        self.manifold = manifold
+        self.extrapolate = extrapolate
+
+    # --- pytree ------------------------------------------------------------------------
+    def tree_flatten(self):
+        children = (self.times, self.points, self.derivatives, self.smoothing)
+        return children, (self.m, self.manifold, self.extrapolate)
+
+    @classmethod
+    def tree_unflatten(cls, aux, children):
+        times, points, derivatives, smoothing = children
+        m, manifold, extrapolate = aux
+        return cls(times, points, derivatives, smoothing, m, manifold, extrapolate)
+
+    def replace(self, **changes) -> Spline:
+        """A copy with some fields replaced (no validation; see :func:`validate`)."""
+        fields = dict(
+            times=self.times,
+            points=self.points,
+            derivatives=self.derivatives,
+            smoothing=self.smoothing,
+            m=self.m,
+            manifold=self.manifold,
+            extrapolate=self.extrapolate,
+        )
+        if "velocities" in changes:
+            fields["derivatives"] = (changes.pop("velocities"), *self.derivatives[1:])
+        fields.update(changes)
+        return Spline(**fields)
+
+    # --- basic properties --------------------------------------------------------------
+    @property
+    def velocities(self):
+        """Prescribed velocities, ``(n, *tangent_shape)`` (None for a points-only spline)."""
+        return self.derivatives[0] if self.derivatives else None
+
+    @property
+    def k(self) -> int:
+        """Number of prescribed derivative orders (the k of Problem P_k)."""
+        return len(self.derivatives)
+
+    @property
+    def num_knots(self) -> int:
+        return self.times.shape[-1]
+
+    @property
+    def dtype(self):
+        return jnp.result_type(self.times)
+
+    def __repr__(self):
+        return (
+            f"Spline(manifold={self.manifold!r}, m={self.m}, k={self.k}, "
+            f"knots={self.times.shape}, extrapolate={self.extrapolate!r})"
+        )
+
+    # --- knot lookup -------------------------------------------------------------------
+    def locate(self, t):
+        """Segment index, local parameter τ and segment length h for query times ``t``.
+
+        ``t`` of any shape; returns three arrays of that shape. A query exactly at an interior
+        knot t_i belongs to segment i (τ = 0); t = t_{n−1} belongs to the last segment (τ = 1).
+        """
+        t = jnp.asarray(t, dtype=self.dtype)
+        times = self.times
+        n = times.shape[0]
+        if self.extrapolate == "clamp":
+            t = jnp.clip(t, times[0], times[-1])
+        idx = jnp.clip(jnp.searchsorted(times, t, side="right") - 1, 0, n - 2)
+        t0 = times[idx]
+        h = times[idx + 1] - t0
+        tau = (t - t0) / h
+        return idx, tau, h
+
+    def _frames(self, idx):
+        take = lambda x: x[idx]  # noqa: E731
+        p0 = jax.tree.map(take, self.points)
+        p1 = jax.tree.map(lambda x: x[idx + 1], self.points)
+        d0 = tuple(jax.tree.map(take, d) for d in self.derivatives)
+        d1 = tuple(jax.tree.map(lambda x: x[idx + 1], d) for d in self.derivatives)
+        return p0, d0, p1, d1
+
+    # --- evaluation --------------------------------------------------------------------
+    def __call__(self, t):
+        """Points s(t): shape ``(*t.shape, *point_shape)``."""
+        t = jnp.asarray(t, dtype=self.dtype)
+        shape = t.shape
+        idx, tau, h = self.locate(t.reshape(-1))
+        p0, d0, p1, d1 = self._frames(idx)
+        manifold, phi = self.manifold, self.smoothing
+        out = jax.vmap(lambda *a: segment_point(manifold, phi, *a))(p0, d0, p1, d1, h, tau)
+        return jax.tree.map(lambda x: x.reshape(*shape, *x.shape[1:]), out)
+
+    def components(self, t):
+        """The left and right components (l(t), r(t)) of the segments containing ``t``
+        (Fig. 1a), each shaped like ``self(t)``."""
+        t = jnp.asarray(t, dtype=self.dtype)
+        shape = t.shape
+        idx, tau, h = self.locate(t.reshape(-1))
+        p0, d0, p1, d1 = self._frames(idx)
+        man = self.manifold
+        left = jax.vmap(lambda p, d, hh, tt: left_component(man, p, d, hh, tt))(p0, d0, h, tau)
+        right = jax.vmap(lambda p, d, hh, tt: right_component(man, p, d, hh, tt))(p1, d1, h, tau)
+        reshape = lambda x: x.reshape(*shape, *x.shape[1:])  # noqa: E731
+        return jax.tree.map(reshape, left), jax.tree.map(reshape, right)
+
+    def derivative(self, t, order: int = 1):
+        """d^j s/dt^j of the embedded point at ``t``, shape like ``self(t)``.
+
+        R^d: exact, any order, by the Leibniz formula (eq. 8) on the Taylor components.
+        Other manifolds: nested forward-mode autodiff in t (exact up to rounding), any order.
+        """
+        if not isinstance(order, (int, np.integer)) or order < 0:
+            raise ValueError(f"derivative: `order` must be an integer >= 0; got {order!r}")
+        order = int(order)
+        if order == 0:
+            return self(t)
+        t = jnp.asarray(t, dtype=self.dtype)
+        if isinstance(self.manifold, Euclidean):
+            return self._euclidean_derivative(t, order)
+        return _nested_jvp(self.__call__, t, order)
+
+    def _euclidean_derivative(self, t, order):
+        shape = t.shape
+        tf = t.reshape(-1)
+        idx, tau, h = self.locate(tf)
+        p0, d0, p1, d1 = self._frames(idx)
+        out = _taylor.leibniz_derivative(self.smoothing, (p0, *d0), (p1, *d1), h, tau, order)
+        if self.extrapolate == "clamp":
+            inside = (tf >= self.times[0]) & (tf <= self.times[-1])
+            out = jnp.where(inside[:, None], out, 0.0)
+        return out.reshape(*shape, out.shape[-1])
+
+    def velocity(self, t):
+        """Velocity in tangent coordinates (ξ with ṡ = hat(ξ) s on spatial Lie groups)."""
+        s = self(t)
+        sdot = self.derivative(t, 1)
+        return _pointwise(self.manifold.project, s, sdot, self.manifold)
+
+    def covariant_acceleration(self, t):
+        """D ṡ/dt: the tangent projection of the ambient second derivative (Section 4.1),
+        in tangent coordinates. In R^d it is s̈."""
+        s = self(t)
+        sddot = self.derivative(t, 2)
+        return _pointwise(self.manifold.project, s, sddot, self.manifold)
+
+    # --- local data ----------------------------------------------------------------------
+    def with_frame(self, i: int, point, *derivatives) -> Spline:
+        """A new spline with the frame at knot ``i`` replaced (Section 3, local data).
+
+        Only segments i−1 and i change; nothing else is recomputed (the spline caches no
+        per-segment data). ``derivatives`` must match the spline's k (orders 1..k).
+        """
+        n = self.num_knots
+        if not -n <= i < n:
+            raise ValueError(f"with_frame: knot index `i`={i} out of range for {n} knots")
+        if len(derivatives) != self.k:
+            raise ValueError(
+                f"with_frame: expected {self.k} derivative arrays, got {len(derivatives)}"
+            )
+        points = jax.tree.map(lambda a, b: a.at[i].set(b), self.points, point)
+        derivs = tuple(
+            jax.tree.map(lambda a, b: a.at[i].set(b), d, new)
+            for d, new in zip(self.derivatives, derivatives, strict=True)
+        )
+        return self.replace(points=points, derivatives=derivs)
+
+    # --- polynomial form (R^d) -----------------------------------------------------------
+    def segment_coefficients(self, real_time: bool = True):
+        """Monomial coefficients of every segment polynomial (R^d only; Remark 3.2).
+
+        Returns ``(n − 1, deg + 1, d)`` in increasing powers of ``t − t_i`` (or of τ with
+        ``real_time=False``); deg = 2m + k + 1 for φ_m.
+        """
+        if not isinstance(self.manifold, Euclidean):
+            raise ValueError("segment_coefficients: only defined on Euclidean splines")
+        idx = jnp.arange(self.num_knots - 1)
+        p0, d0, p1, d1 = self._frames(idx)
+        h = self.times[1:] - self.times[:-1]
+        return _taylor.segment_coefficients(
+            self.smoothing.coefficients, (p0, *d0), (p1, *d1), h, real_time=real_time
+        )
+
+    def to_ppoly(self):
+        """The spline as a ``scipy.interpolate.PPoly`` (R^d only; scipy required).
+
+        Outside [t_0, t_{n−1}] PPoly extends the end polynomials, as ``extrapolate="extend"``.
+        """
+        try:
+            from scipy.interpolate import PPoly
+        except ImportError as err:  # pragma: no cover
+            raise ImportError("to_ppoly needs scipy: pip install 'jaxspline[test]'") from err
+        c = np.asarray(self.segment_coefficients(real_time=True))  # (n-1, deg+1, d)
+        c = np.moveaxis(c[:, ::-1, :], 1, 0)  # PPoly: (deg+1, n-1, d), highest power first
+        return PPoly(c, np.asarray(self.times), extrapolate=True)
+
+
+def _nested_jvp(f, t, order):
+    """order-th derivative of a function applied elementwise in t (tangent of ones)."""
+    g = f
+    for _ in range(order):
+        g = (lambda h: lambda x: jax.jvp(h, (x,), (jnp.ones_like(x),))[1])(g)
+    return g(t)
+
+
+def _pointwise(fn, s, a, manifold):
+    """Apply a single-point manifold function over the leading batch axes of ``s``."""
+    leaf = jax.tree.leaves(s)[0]
+    first_shape = (
+        manifold.point_shape[0] if isinstance(manifold.point_shape[0], tuple)
+        else manifold.point_shape
+    )
+    batch = leaf.shape[: leaf.ndim - len(first_shape)]
+    flat = lambda x, shp: x.reshape(-1, *x.shape[len(batch):])  # noqa: E731
+    sf = jax.tree.map(lambda x: flat(x, None), s)
+    af = jax.tree.map(lambda x: flat(x, None), a)
+    out = jax.vmap(fn)(sf, af)
+    return jax.tree.map(lambda x: x.reshape(*batch, *x.shape[1:]), out)
+
+
+# --- construction --------------------------------------------------------------------------
+
+
+def _as_float(x, dtype):
+    return jax.tree.map(lambda a: jnp.asarray(a, dtype=dtype), x)
+
+
+def _check_shape(name, tree, n, shape_tree):
+    leaves = jax.tree.leaves(tree)
+    shapes = shape_tree if isinstance(shape_tree[0], tuple) else (shape_tree,)
+    if len(leaves) != len(shapes):
+        raise ValueError(f"`{name}` must have {len(shapes)} parts; got {len(leaves)}")
+    for leaf, shp in zip(leaves, shapes, strict=True):
+        expected = (n, *shp)
+        if tuple(leaf.shape) != expected:
+            raise ValueError(f"`{name}` must have shape {expected}; got {tuple(leaf.shape)}")
+
+
+def interpolate(
+    times,
+    points,
+    *derivatives,
+    m: int | None = None,
+    manifold: Manifold | None = None,
+    smoothing: Smoothing | None = None,
+    orders=None,
+    extrapolate: str = "extend",
+) -> Spline:
+    """The two-step spline through the frames (times, points, derivatives).
+
+    Args:
+      times: knot times ``(n,)``, n >= 2, strictly increasing.
+      points: ``(n, *point_shape)``: ``(n, d)`` in R^d, ``(n, 3, 3)`` on SO3, ``(n, d+1)`` on
+        Sphere(d), a tuple of arrays on a Product.
+      *derivatives: velocities ``(n, *tangent_shape)``, then accelerations, ... in real time
+        (orders above 1 on R^d, and order 2 on matrix Lie groups, only).
+      m: smoothness order, m >= max(1, k); the spline is C^m. Default: max(2, k), or
+        ``smoothing.m`` when a smoothing function is given.
+      manifold: default ``Euclidean(points.shape[-1])``.
+      smoothing: the smoothing function φ; default ``js.smoothing(m)`` (Lemma 3.2).
+      orders: per-knot number of prescribed derivatives k_i <= k (Remark 3.3), an int or an
+        int array ``(n,)``. Derivatives of order > k_i at knot i are ignored (set to zero), so
+        the components there are Taylor polynomials of degree k_i and s^(j)(t_i) = 0 for
+        k_i < j <= m. Default: every knot prescribes all k given orders.
+      extrapolate: ``"extend"`` (evaluate the end segments beyond the knots) or ``"clamp"``.
+
+    Value checks (sorted knots, finite data, points on the manifold, tangent velocities) run
+    eagerly when the inputs are concrete; under ``jit``/``vmap`` use :func:`validate`.
+
+    >>> import jax.numpy as jnp, jaxspline as js
+    >>> s = js.interpolate(jnp.array([0., 1., 3.]), jnp.array([[0., 0.], [1., 1.], [2., 0.]]),
+    ...                    jnp.array([[1., 0.], [1., 0.], [0., -1.]]), m=2)
+    >>> s(jnp.array([0., 1., 3.])).round(6).tolist()
+    [[0.0, 0.0], [1.0, 1.0], [2.0, 0.0]]
+    """
+    if extrapolate not in _EXTRAPOLATE:
+        raise ValueError(f"`extrapolate` must be one of {_EXTRAPOLATE}; got {extrapolate!r}")
+    times = jnp.asarray(times)
+    if times.ndim != 1:
+        raise ValueError(f"`times` must be 1-dimensional; got shape {times.shape}")
+    n = times.shape[0]
+    if n < 2:
+        raise ValueError(f"`times` must hold at least 2 knots; got {n}")
+    if manifold is None:
+        first = jax.tree.leaves(points)[0]
+        if jnp.ndim(first) != 2:
+            raise ValueError(
+                f"`points` must have shape (n, d) for a Euclidean spline; got {jnp.shape(first)}"
+            )
+        manifold = Euclidean(int(jnp.shape(first)[-1]))
+    if not isinstance(manifold, Manifold):
+        raise ValueError(f"`manifold` must be a jaxspline Manifold; got {manifold!r}")
+    k = len(derivatives)
+    if k > manifold.max_order:
+        raise ValueError(
+            f"{type(manifold).__name__} accepts derivatives up to order {manifold.max_order}; "
+            f"got {k} derivative arrays"
+        )
+    if smoothing is not None and not isinstance(smoothing, Smoothing):
+        raise ValueError(f"`smoothing` must be a jaxspline Smoothing; got {smoothing!r}")
+    if m is None:
+        m = smoothing.m if smoothing is not None else max(2, k)
+    if not isinstance(m, (int, np.integer)) or isinstance(m, bool) or m < 1:
+        raise ValueError(f"`m` must be an integer >= 1; got {m!r}")
+    m = int(m)
+    if m < k:
+        raise ValueError(f"`m` must be >= k (the number of derivative orders); got m={m}, k={k}")
+    if smoothing is None:
+        smoothing = _make_smoothing(m)
+    elif smoothing.m != m:
+        raise ValueError(f"`smoothing` has m={smoothing.m} but `m`={m}")
+
+    leaves = jax.tree.leaves((times, points, derivatives))
+    dtype = jnp.result_type(*leaves, float)
+    if not jnp.issubdtype(dtype, jnp.floating):
+        dtype = jnp.result_type(float)
+    times = times.astype(dtype)
+    points = _as_float(points, dtype)
+    derivatives = tuple(_as_float(d, dtype) for d in derivatives)
+
+    _check_shape("points", points, n, manifold.point_shape)
+    for j, d in enumerate(derivatives, start=1):
+        _check_shape(_derivative_name(j), d, n, manifold.tangent_shape)
+
+    if orders is not None:
+        derivatives = _apply_orders(orders, derivatives, n, k)
+
+    spline = Spline(times, points, derivatives, smoothing, m, manifold, extrapolate)
+    if _is_concrete(times, points, derivatives):
+        _check_values_eagerly(spline)
+    return spline
+
+
+def _derivative_name(j):
+    return {1: "velocities", 2: "accelerations"}.get(j, f"derivatives[{j - 1}]")
+
+
+def _apply_orders(orders, derivatives, n, k):
+    orders_arr = np.asarray(orders) if _is_concrete(orders) else orders
+    if jnp.ndim(orders_arr) == 0:
+        orders_arr = jnp.full((n,), orders_arr)
+    if jnp.shape(orders_arr) != (n,):
+        raise ValueError(f"`orders` must be an int or have shape ({n},); got {jnp.shape(orders)}")
+    if _is_concrete(orders_arr):
+        o = np.asarray(orders_arr)
+        if not np.issubdtype(o.dtype, np.integer) or o.min() < 0 or o.max() > k:
+            raise ValueError(f"`orders` must be integers in [0, {k}]; got {o.tolist()}")
+    out = []
+    for j, d in enumerate(derivatives, start=1):
+        keep = jnp.asarray(orders_arr) >= j
+
+        def mask(x, keep=keep):
+            return jnp.where(keep.reshape((n,) + (1,) * (x.ndim - 1)), x, 0.0)
+
+        out.append(jax.tree.map(mask, d))
+    return tuple(out)
+
+
+def _value_problems(spline):
+    """(ok, message, knot) triples for every value condition; arrays, usable under jit."""
+    man = spline.manifold
+    times = spline.times
+    atol = default_atol(spline.points)
+    problems = []
+    bad = ~(times[1:] > times[:-1])
+    problems.append((~jnp.any(bad), "`times` must be strictly increasing (knot {i})",
+                     jnp.argmax(bad) + 1))
+    for name, tree in [("times", times), ("points", spline.points)] + [
+        (_derivative_name(j), d) for j, d in enumerate(spline.derivatives, start=1)
+    ]:
+        nonfinite = jnp.zeros(times.shape, bool)
+        for leaf in jax.tree.leaves(tree):
+            nonfinite = nonfinite | ~jnp.all(
+                jnp.isfinite(leaf).reshape(leaf.shape[0], -1), axis=1
+            )
+        problems.append((~jnp.any(nonfinite), f"`{name}` must be finite (knot {{i}})",
+                         jnp.argmax(nonfinite)))
+    perr = jax.vmap(man.point_error)(spline.points)
+    off = ~(perr <= atol)
+    problems.append((~jnp.any(off), f"`points` must lie on {man!r} (knot {{i}})", jnp.argmax(off)))
+    if spline.derivatives:
+        terr = jax.vmap(man.tangent_error)(spline.points, spline.derivatives[0])
+        scale = 1.0 + jax.vmap(lambda v: jnp.sqrt(sum(jnp.sum(x * x)
+                                                     for x in jax.tree.leaves(v))))(
+            spline.derivatives[0])
+        nt = ~(terr <= atol * scale)
+        problems.append((~jnp.any(nt), "`velocities` must be tangent at their points (knot {i})",
+                         jnp.argmax(nt)))
+    return problems
+
+
+def _check_values_eagerly(spline):
+    for ok, msg, i in _value_problems(spline):
+        if not bool(ok):
+            raise ValueError(msg.format(i=int(i)))
+
+
+def validate(spline: Spline) -> Spline:
+    """Value checks that also work under ``jit`` and ``vmap``, via ``jax.experimental.checkify``.
+
+    Returns the spline unchanged. Eagerly, a failed check raises ``ValueError``. Under
+    tracing, the checks are ``checkify.check`` calls: wrap the function in
+    ``checkify.checkify`` and call ``err.throw()`` (or inspect ``err.get()``); messages name
+    the condition and the knot, and under ``vmap`` checkify reports the batch element.
+
+    >>> import jax, jax.numpy as jnp, jaxspline as js
+    >>> from jax.experimental import checkify
+    >>> def f(times, points):
+    ...     return js.validate(js.interpolate(times, points, m=1))(0.5)
+    >>> err, _ = checkify.checkify(jax.jit(f))(jnp.array([0., 2., 1.]), jnp.zeros((3, 2)))
+    >>> print(err.get().splitlines()[0])
+    `times` must be strictly increasing (knot 2)...
+    """
+    if _is_concrete(spline.times, spline.points, spline.derivatives):
+        _check_values_eagerly(spline)
+        return spline
+    from jax.experimental import checkify
+
+    for ok, msg, i in _value_problems(spline):
+        checkify.check(ok, msg, i=i)
+    return spline
+
+

@@ -1,0 +1,46 @@
+"""The two-step engine: one segment point from two frames, on any manifold.
+
+On segment i with knots t_i < t_{i+1}, h = t_{i+1} − t_i and τ = (t − t_i)/h ∈ [0, 1]:
+
+  step 1:  l(τ) = component(p_i,     D_i,     τ h)         left component  (eq. 15, 32)
+           r(τ) = component(p_{i+1}, D_{i+1}, (τ − 1) h)   right component
+  step 2:  s(τ) = geodesic(l(τ), r(τ), φ(τ))                (eq. 10, 16–17, 33)
+
+``D`` is the tuple of prescribed derivatives in real time (velocity, acceleration, ...), so
+the component's argument is the real time elapsed since its knot: the τ-derivatives scale by
+h^j (DESIGN.md, "Real time"). In R^d, ``component`` is the Taylor polynomial and ``geodesic``
+the affine blend, which is eq. (10) exactly; on a Lie group or sphere the components are
+geodesics and the blend is the geodesic from l(τ) to r(τ) at fraction φ(τ). Since the blend
+keeps the j-jet of l at τ = 0 and of r at τ = 1 for all j <= m, the same code serves every
+manifold; it never asks which manifold it holds.
+"""
+
+from __future__ import annotations
+
+__all__ = ["segment_point", "left_component", "right_component"]
+
+
+def left_component(manifold, p0, d0, h, tau):
+    """l(τ): the component defined by the frame (p0, d0) at the segment's left knot."""
+    return manifold.component(p0, d0, tau * h)
+
+
+def right_component(manifold, p1, d1, h, tau):
+    """r(τ): the component defined by the frame (p1, d1) at the segment's right knot."""
+    return manifold.component(p1, d1, (tau - 1.0) * h)
+
+
+def segment_point(manifold, phi, p0, d0, p1, d1, h, tau):
+    """s(τ) = geodesic(l(τ), r(τ), φ(τ)) for one query (single point, scalar τ and h).
+
+    Args:
+      manifold: a :class:`~jaxspline.manifolds.Manifold`.
+      phi: a smoothing function (callable τ -> φ(τ)).
+      p0, p1: the points at the left and right knots, each of ``manifold.point_shape``.
+      d0, d1: tuples of derivatives (orders 1..k) at those knots, tangent coordinates.
+      h: the segment length t_{i+1} − t_i (scalar).
+      tau: the local parameter (scalar), 0 at the left knot and 1 at the right.
+    """
+    left = left_component(manifold, p0, d0, h, tau)
+    right = right_component(manifold, p1, d1, h, tau)
+    return manifold.geodesic(left, right, phi(tau))

@@ -1,0 +1,131 @@
+"""The manifold interface the two-step engine is written against.
+
+A manifold is a small immutable (frozen, hashable) object; it is *static* configuration in
+every pytree that holds it. All geometric methods act on **one** point and **one** tangent
+vector (no batch axes); the engine and the users ``jax.vmap`` over batches. The exceptions are
+:meth:`Manifold.random_point` (which draws a batch) and the eager checks.
+
+Conventions
+-----------
+* A *point* is an array of shape ``point_shape`` (a tuple of arrays for :class:`Product`).
+* A *tangent* is given in the manifold's tangent coordinates, shape ``tangent_shape``:
+  ordinary vectors in R^d, Lie-algebra coordinates ξ on Lie groups (``convention="spatial"``
+  means ṡ = hat(ξ) s as in the paper, eq. 15; ``"body"`` means ṡ = s hat(ξ)), ambient vectors
+  orthogonal to p on spheres.
+* ``exp(p, v)`` is the geodesic from p with initial velocity v at time 1; ``log`` its inverse;
+  ``geodesic(p, q, w)`` the point at fraction w of the way from p to q.
+* ``to_ambient(p, v)`` is the embedded velocity ṡ in the ambient space (R^{3x3} for SO3, ...);
+  ``project(p, a)`` the orthogonal projection of an ambient vector onto T_p M, returned in
+  tangent coordinates. So the velocity in tangent coordinates is ``project(s, ṡ)`` and the
+  covariant acceleration (Section 4.1) is ``project(s, s̈)``.
+"""
+
+from __future__ import annotations
+
+import abc
+import dataclasses
+from typing import Any, ClassVar
+
+import jax
+import jax.numpy as jnp
+
+__all__ = ["Manifold"]
+
+Array = Any
+
+
+@dataclasses.dataclass(frozen=True)
+class Manifold(abc.ABC):
+    """Abstract manifold. Subclasses are frozen dataclasses (hashable, static)."""
+
+    #: Highest derivative order accepted in a frame (1 on curved spaces; R^d: any).
+    max_order: ClassVar[int] = 1
+
+    # --- shapes -------------------------------------------------------------------------
+    @property
+    @abc.abstractmethod
+    def point_shape(self) -> tuple:
+        """Shape of one point (a tuple of shapes for a product)."""
+
+    @property
+    @abc.abstractmethod
+    def tangent_shape(self) -> tuple:
+        """Shape of one tangent vector in tangent coordinates."""
+
+    @property
+    @abc.abstractmethod
+    def dim(self) -> int:
+        """Intrinsic dimension."""
+
+    # --- geometry (single point, single tangent) ---------------------------------------
+    @abc.abstractmethod
+    def exp(self, p: Array, v: Array) -> Array:
+        """Riemannian/group exponential: the geodesic through p with velocity v, at time 1."""
+
+    @abc.abstractmethod
+    def log(self, p: Array, q: Array) -> Array:
+        """Inverse of :meth:`exp`: the tangent v at p with exp(p, v) = q (principal branch)."""
+
+    def geodesic(self, p: Array, q: Array, w: Array) -> Array:
+        """Point at fraction ``w`` (a scalar) along the geodesic from p (w=0) to q (w=1)."""
+        return self.exp(p, w * self.log(p, q))
+
+    @abc.abstractmethod
+    def to_ambient(self, p: Array, v: Array) -> Array:
+        """Embedded velocity (ambient array shaped like a point) of tangent coordinates v."""
+
+    @abc.abstractmethod
+    def project(self, p: Array, a: Array) -> Array:
+        """Orthogonal projection of an ambient vector a onto T_p M, in tangent coordinates."""
+
+    def inner(self, p: Array, u: Array, v: Array) -> Array:
+        """Riemannian inner product of tangent coordinates u, v at p (scalar)."""
+        del p
+        return jnp.sum(u * v)
+
+    def component(self, p: Array, derivatives: tuple, dt: Array) -> Array:
+        """Left/right component of a two-step segment (eq. 15, 32): the curve through ``p``
+        at dt = 0 with the given jet (velocity, acceleration, ...), evaluated at ``dt``
+        (real time elapsed since the knot; negative for the right component).
+
+        For k = 1 this is the geodesic ``exp(p, dt * v)``. Manifolds that support k >= 2
+        override it (see DESIGN.md).
+        """
+        if len(derivatives) != 1:
+            raise ValueError(
+                f"{type(self).__name__} accepts frames with velocities only (k = 1); "
+                f"got {len(derivatives)} derivative arrays"
+            )
+        return self.exp(p, dt * derivatives[0])
+
+    # --- sampling and checks -------------------------------------------------------------
+    @abc.abstractmethod
+    def random_point(self, key: Array, shape: tuple = (), dtype=None) -> Array:
+        """A batch of random points, shape ``(*shape, *point_shape)``."""
+
+    def random_tangent(self, key: Array, p: Array, scale: float = 1.0) -> Array:
+        """A random tangent vector at one point p (standard normal in tangent coordinates)."""
+        v = scale * jax.random.normal(key, self.tangent_shape, dtype=jnp.result_type(p))
+        return self.project(p, self.to_ambient(p, v))
+
+    @abc.abstractmethod
+    def point_error(self, p: Array) -> Array:
+        """A scalar measuring how far p is from the manifold (0 on it)."""
+
+    def tangent_error(self, p: Array, v: Array) -> Array:
+        """A scalar measuring how far v is from T_p M in tangent coordinates (0 if tangent)."""
+        del p, v
+        return jnp.zeros(())
+
+    def check_point(self, p: Array, atol: float | None = None) -> Array:
+        """True where p lies on the manifold to within ``atol`` (dtype-aware default)."""
+        if atol is None:
+            atol = default_atol(p)
+        return self.point_error(p) <= atol
+
+
+def default_atol(x) -> float:
+    """Default tolerance of the eager input checks: 1e-4 in float32, 1e-9 in float64."""
+    leaves = jax.tree.leaves(x)
+    dt = jnp.result_type(*leaves) if leaves else jnp.float64
+    return 1e-4 if dt in (jnp.float32, jnp.float16, jnp.bfloat16) else 1e-9

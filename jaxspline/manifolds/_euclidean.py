@@ -1,0 +1,73 @@
+"""R^d: the flat case, where geodesics are straight lines and components are Taylor polynomials."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import ClassVar
+
+import jax
+import jax.numpy as jnp
+
+from ._base import Manifold
+
+__all__ = ["Euclidean"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Euclidean(Manifold):
+    """The Euclidean space R^d. Points and tangents are arrays of shape ``(d,)``.
+
+    ``geodesic(p, q, w) = (1 − w) p + w q`` makes the two-step segment eq. (10), and
+    :meth:`component` is the Taylor polynomial of a k-frame (Section 3), so k-frames of any
+    order are accepted.
+    """
+
+    d: int
+    max_order: ClassVar[int] = 10**9
+
+    def __post_init__(self):
+        if not isinstance(self.d, int) or self.d < 1:
+            raise ValueError(f"Euclidean: `d` must be a positive integer; got {self.d!r}")
+
+    @property
+    def point_shape(self):
+        return (self.d,)
+
+    @property
+    def tangent_shape(self):
+        return (self.d,)
+
+    @property
+    def dim(self):
+        return self.d
+
+    def exp(self, p, v):
+        return p + v
+
+    def log(self, p, q):
+        return q - p
+
+    def geodesic(self, p, q, w):
+        return p + w * (q - p)
+
+    def to_ambient(self, p, v):
+        del p
+        return v
+
+    def project(self, p, a):
+        del p
+        return a
+
+    def component(self, p, derivatives, dt):
+        """Taylor polynomial p + Σ_j p^(j) dt^j / j! (Section 3), by Horner's rule."""
+        out = jnp.zeros_like(p)
+        for j in range(len(derivatives), 0, -1):
+            out = (out + derivatives[j - 1] / math.factorial(j)) * dt
+        return p + out
+
+    def random_point(self, key, shape=(), dtype=None):
+        return jax.random.normal(key, (*shape, self.d), dtype=dtype or jnp.result_type(float))
+
+    def point_error(self, p):
+        return jnp.zeros((), dtype=jnp.result_type(p))
