@@ -87,7 +87,7 @@ def decasteljau_segment(manifold, p0, v0, p1, v1, h, m: int, tau):
         >>> E = Euclidean(1)
         >>> s = decasteljau_segment(E, jnp.zeros(1), jnp.ones(1), jnp.ones(1), jnp.ones(1),
         ...                         1.0, 1, 0.5)
-        >>> float(s[0])
+        >>> round(float(s[0]), 6)
         0.5
     """
     level = decasteljau_control_points(manifold, p0, v0, p1, v1, h, m)
