@@ -60,6 +60,8 @@ def _manifolds():
         pass
     else:
         out.append(("so3", SO3()))
+        out.append(("so3 body", SO3(convention="body")))
+        out.append(("so3 quaternion", SO3(representation="quaternion")))
         out.append(("so3 x R^3", Product(SO3(), Euclidean(3))))
     return out
 

@@ -554,3 +554,30 @@ def test_product_with_so3_factor():
     np.testing.assert_allclose(rt[1], q[1], atol=1e-12)
     grads = jax.grad(lambda a: jnp.sum(M.geodesic(a, p1, 0.3)[0]))(p0)
     assert _finite(grads)
+
+
+def test_rigid_body_spline_through_engine():
+    """A two-step spline on SO(3) x R^3 with the data of the paper's Fig. 2 (rotation velocities
+    as ω: π/2 about z, then 3π/4 about x): interpolation of points and velocities at the knots
+    and zero covariant acceleration there for m = 2 (Theorem 4.1 and below); tolerance 1e-10."""
+    so3 = pytest.importorskip("jaxspline.manifolds._so3")
+    import jaxspline as js
+
+    M = Product(so3.SO3(), Euclidean(3))
+    rot = jnp.stack([jnp.eye(3), jnp.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])])
+    pos = jnp.array([[0.0, 0.0, 0.0], [10.0, -3.0, 0.0]])
+    omega = jnp.array([[0.0, 0.0, math.pi / 2], [3 * math.pi / 4, 0.0, 0.0]])
+    vel = jnp.array([[3.0, 3.0, 0.0], [3.0, -3.0, 0.0]])
+    times = jnp.array([0.0, 1.0])
+    spline = js.interpolate(times, (rot, pos), (omega, vel), m=2, manifold=M)
+    s = spline(times)
+    np.testing.assert_allclose(s[0], rot, atol=1e-12)
+    np.testing.assert_allclose(s[1], pos, atol=1e-12)
+    v = spline.velocity(times)
+    np.testing.assert_allclose(v[0], omega, atol=1e-10)
+    np.testing.assert_allclose(v[1], vel, atol=1e-10)
+    acc = spline.covariant_acceleration(times)
+    np.testing.assert_allclose(acc[0], 0.0, atol=1e-10)
+    np.testing.assert_allclose(acc[1], 0.0, atol=1e-10)
+    mid = spline(jnp.linspace(0.0, 1.0, 7))
+    assert float(jnp.max(jax.vmap(M.point_error)(mid))) < 1e-12
