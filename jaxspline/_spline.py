@@ -265,18 +265,21 @@ def _nested_jvp(f, t, order):
     return g(t)
 
 
+def _shape_leaves(shape) -> list:
+    """Flatten a (possibly nested) tuple of shapes into a list of shapes."""
+    if all(isinstance(x, (int, np.integer)) for x in shape):
+        return [tuple(shape)]
+    return [leaf for part in shape for leaf in _shape_leaves(part)]
+
+
 def _pointwise(fn, s, a, manifold):
     """Apply a single-point manifold function over the leading batch axes of ``s``."""
     leaf = jax.tree.leaves(s)[0]
-    first_shape = (
-        manifold.point_shape[0] if isinstance(manifold.point_shape[0], tuple)
-        else manifold.point_shape
-    )
-    batch = leaf.shape[: leaf.ndim - len(first_shape)]
-    flat = lambda x, shp: x.reshape(-1, *x.shape[len(batch):])  # noqa: E731
-    sf = jax.tree.map(lambda x: flat(x, None), s)
-    af = jax.tree.map(lambda x: flat(x, None), a)
-    out = jax.vmap(fn)(sf, af)
+    first_shape = _shape_leaves(manifold.point_shape)[0]
+    nb = leaf.ndim - len(first_shape)
+    batch = leaf.shape[:nb]
+    flat = lambda x: x.reshape(-1, *x.shape[nb:])  # noqa: E731
+    out = jax.vmap(fn)(jax.tree.map(flat, s), jax.tree.map(flat, a))
     return jax.tree.map(lambda x: x.reshape(*batch, *x.shape[1:]), out)
 
 
@@ -289,7 +292,7 @@ def _as_float(x, dtype):
 
 def _check_shape(name, tree, n, shape_tree):
     leaves = jax.tree.leaves(tree)
-    shapes = shape_tree if isinstance(shape_tree[0], tuple) else (shape_tree,)
+    shapes = _shape_leaves(shape_tree)
     if len(leaves) != len(shapes):
         raise ValueError(f"`{name}` must have {len(shapes)} parts; got {len(leaves)}")
     for leaf, shp in zip(leaves, shapes, strict=True):
