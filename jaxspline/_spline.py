@@ -15,6 +15,8 @@ Extrapolation policy (``extrapolate=`` of :func:`interpolate`):
 
 from __future__ import annotations
 
+import functools
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -143,15 +145,31 @@ class Spline:
         return p0, d0, p1, d1
 
     # --- evaluation --------------------------------------------------------------------
+    # The public methods call jitted functions of (spline, t): eager calls compile once per
+    # manifold, shape and dtype instead of dispatching op by op; under an outer jit they
+    # are inlined.
     def __call__(self, t):
         """Points s(t): shape ``(*t.shape, *point_shape)``."""
-        t = jnp.asarray(t, dtype=self.dtype)
-        shape = t.shape
-        idx, tau, h = self.locate(t.reshape(-1))
-        p0, d0, p1, d1 = self._frames(idx)
-        manifold, phi = self.manifold, self.smoothing
-        out = jax.vmap(lambda *a: segment_point(manifold, phi, *a))(p0, d0, p1, d1, h, tau)
-        return jax.tree.map(lambda x: x.reshape(*shape, *x.shape[1:]), out)
+        return _jit_evaluate(self, jnp.asarray(t, dtype=self.dtype), 0)
+
+    def derivative(self, t, order: int = 1):
+        """d^j s/dt^j of the embedded point at ``t``, shape like ``self(t)``.
+
+        R^d: exact, any order, by the Leibniz formula (eq. 8) on the Taylor components.
+        Other manifolds: nested forward-mode autodiff in t (exact up to rounding), any order.
+        """
+        if not isinstance(order, (int, np.integer)) or order < 0:
+            raise ValueError(f"derivative: `order` must be an integer >= 0; got {order!r}")
+        return _jit_evaluate(self, jnp.asarray(t, dtype=self.dtype), int(order))
+
+    def velocity(self, t):
+        """Velocity in tangent coordinates (ξ with ṡ = hat(ξ) s on spatial Lie groups)."""
+        return _jit_projected(self, jnp.asarray(t, dtype=self.dtype), 1)
+
+    def covariant_acceleration(self, t):
+        """D ṡ/dt: the tangent projection of the ambient second derivative (Section 4.1),
+        in tangent coordinates. In R^d it is s̈."""
+        return _jit_projected(self, jnp.asarray(t, dtype=self.dtype), 2)
 
     def components(self, t):
         """The left and right components (l(t), r(t)) of the segments containing ``t``
@@ -166,21 +184,20 @@ class Spline:
         reshape = lambda x: x.reshape(*shape, *x.shape[1:])  # noqa: E731
         return jax.tree.map(reshape, left), jax.tree.map(reshape, right)
 
-    def derivative(self, t, order: int = 1):
-        """d^j s/dt^j of the embedded point at ``t``, shape like ``self(t)``.
+    def _value(self, t):
+        shape = t.shape
+        idx, tau, h = self.locate(t.reshape(-1))
+        p0, d0, p1, d1 = self._frames(idx)
+        manifold, phi = self.manifold, self.smoothing
+        out = jax.vmap(lambda *a: segment_point(manifold, phi, *a))(p0, d0, p1, d1, h, tau)
+        return jax.tree.map(lambda x: x.reshape(*shape, *x.shape[1:]), out)
 
-        R^d: exact, any order, by the Leibniz formula (eq. 8) on the Taylor components.
-        Other manifolds: nested forward-mode autodiff in t (exact up to rounding), any order.
-        """
-        if not isinstance(order, (int, np.integer)) or order < 0:
-            raise ValueError(f"derivative: `order` must be an integer >= 0; got {order!r}")
-        order = int(order)
+    def _derivative(self, t, order):
         if order == 0:
-            return self(t)
-        t = jnp.asarray(t, dtype=self.dtype)
+            return self._value(t)
         if isinstance(self.manifold, Euclidean):
             return self._euclidean_derivative(t, order)
-        return _nested_jvp(self.__call__, t, order)
+        return _nested_jvp(self._value, t, order)
 
     def _euclidean_derivative(self, t, order):
         shape = t.shape
@@ -192,19 +209,6 @@ class Spline:
             inside = (tf >= self.times[0]) & (tf <= self.times[-1])
             out = jnp.where(inside[:, None], out, 0.0)
         return out.reshape(*shape, out.shape[-1])
-
-    def velocity(self, t):
-        """Velocity in tangent coordinates (ξ with ṡ = hat(ξ) s on spatial Lie groups)."""
-        s = self(t)
-        sdot = self.derivative(t, 1)
-        return _pointwise(self.manifold.project, s, sdot, self.manifold)
-
-    def covariant_acceleration(self, t):
-        """D ṡ/dt: the tangent projection of the ambient second derivative (Section 4.1),
-        in tangent coordinates. In R^d it is s̈."""
-        s = self(t)
-        sddot = self.derivative(t, 2)
-        return _pointwise(self.manifold.project, s, sddot, self.manifold)
 
     # --- local data ----------------------------------------------------------------------
     def with_frame(self, i: int, point, *derivatives) -> Spline:
@@ -255,6 +259,18 @@ class Spline:
         c = np.asarray(self.segment_coefficients(real_time=True))  # (n-1, deg+1, d)
         c = np.moveaxis(c[:, ::-1, :], 1, 0)  # PPoly: (deg+1, n-1, d), highest power first
         return PPoly(c, np.asarray(self.times), extrapolate=True)
+
+
+@functools.partial(jax.jit, static_argnums=2)
+def _jit_evaluate(spline, t, order):
+    return spline._derivative(t, order)
+
+
+@functools.partial(jax.jit, static_argnums=2)
+def _jit_projected(spline, t, order):
+    s = spline._value(t)
+    a = spline._derivative(t, order)
+    return _pointwise(spline.manifold.project, s, a, spline.manifold)
 
 
 def _nested_jvp(f, t, order):
@@ -421,41 +437,47 @@ def _apply_orders(orders, derivatives, n, k):
     return tuple(out)
 
 
-def _value_problems(spline):
-    """(ok, message, knot) triples for every value condition; arrays, usable under jit."""
+def _value_messages(spline) -> list[str]:
+    """The messages of the value checks, in the order of :func:`_value_flags` (static)."""
+    names = ["times", "points"] + [_derivative_name(j) for j in range(1, spline.k + 1)]
+    messages = ["`times` must be strictly increasing (knot {i})"]
+    messages += [f"`{name}` must be finite (knot {{i}})" for name in names]
+    messages.append(f"`points` must lie on {spline.manifold!r} (knot {{i}})")
+    if spline.derivatives:
+        messages.append("`velocities` must be tangent at their points (knot {i})")
+    return messages
+
+
+def _first(bad):
+    """(no element is bad, index of the first bad element)."""
+    return ~jnp.any(bad), jnp.argmax(bad)
+
+
+@jax.jit
+def _value_flags(spline):
+    """(ok, knot) pairs for every value condition; arrays, usable under jit and vmap."""
     man = spline.manifold
     times = spline.times
     atol = default_atol(spline.points)
-    problems = []
-    bad = ~(times[1:] > times[:-1])
-    problems.append((~jnp.any(bad), "`times` must be strictly increasing (knot {i})",
-                     jnp.argmax(bad) + 1))
-    for name, tree in [("times", times), ("points", spline.points)] + [
-        (_derivative_name(j), d) for j, d in enumerate(spline.derivatives, start=1)
-    ]:
+    ok, i = _first(~(times[1:] > times[:-1]))
+    flags = [(ok, i + 1)]
+    for tree in (times, spline.points, *spline.derivatives):
         nonfinite = jnp.zeros(times.shape, bool)
         for leaf in jax.tree.leaves(tree):
-            nonfinite = nonfinite | ~jnp.all(
-                jnp.isfinite(leaf).reshape(leaf.shape[0], -1), axis=1
-            )
-        problems.append((~jnp.any(nonfinite), f"`{name}` must be finite (knot {{i}})",
-                         jnp.argmax(nonfinite)))
-    perr = jax.vmap(man.point_error)(spline.points)
-    off = ~(perr <= atol)
-    problems.append((~jnp.any(off), f"`points` must lie on {man!r} (knot {{i}})", jnp.argmax(off)))
+            finite = jnp.isfinite(leaf).reshape(leaf.shape[0], -1)
+            nonfinite = nonfinite | ~jnp.all(finite, axis=1)
+        flags.append(_first(nonfinite))
+    flags.append(_first(~(jax.vmap(man.point_error)(spline.points) <= atol)))
     if spline.derivatives:
-        terr = jax.vmap(man.tangent_error)(spline.points, spline.derivatives[0])
-        scale = 1.0 + jax.vmap(lambda v: jnp.sqrt(sum(jnp.sum(x * x)
-                                                     for x in jax.tree.leaves(v))))(
-            spline.derivatives[0])
-        nt = ~(terr <= atol * scale)
-        problems.append((~jnp.any(nt), "`velocities` must be tangent at their points (knot {i})",
-                         jnp.argmax(nt)))
-    return problems
+        v = spline.derivatives[0]
+        terr = jax.vmap(man.tangent_error)(spline.points, v)
+        norm = jax.vmap(lambda x: jnp.sqrt(sum(jnp.sum(a * a) for a in jax.tree.leaves(x))))(v)
+        flags.append(_first(~(terr <= atol * (1.0 + norm))))
+    return flags
 
 
 def _check_values_eagerly(spline):
-    for ok, msg, i in _value_problems(spline):
+    for (ok, i), msg in zip(_value_flags(spline), _value_messages(spline), strict=True):
         if not bool(ok):
             raise ValueError(msg.format(i=int(i)))
 
@@ -481,7 +503,7 @@ def validate(spline: Spline) -> Spline:
         return spline
     from jax.experimental import checkify
 
-    for ok, msg, i in _value_problems(spline):
+    for (ok, i), msg in zip(_value_flags(spline), _value_messages(spline), strict=True):
         checkify.check(ok, msg, i=i)
     return spline
 
