@@ -28,6 +28,10 @@ __all__ = [
     "chord_angle_sq",
     "safe_normalize",
     "antipode_tol",
+    "one_minus_cos_over_sq_sqrt",
+    "x_minus_sin_over_cube_sqrt",
+    "half_cot_ratio_sqrt",
+    "atan2_sqrt_ratio",
 ]
 
 
@@ -166,3 +170,61 @@ def antipode_tol(x) -> float:
     locus of the sphere): 1e-7 in float64, 1e-3 in float32 (numerics-and-edge-cases.md §4(b)).
     """
     return 1e-3 if _is_f32(x) else 1e-7
+
+
+# --- Lie-group coefficients (Rodrigues, the SE(3) V matrix and its inverse), as functions of θ²
+_VERSINE_SERIES = (1.0 / 2, -1.0 / 24, 1.0 / 720, -1.0 / 40320, 1.0 / 3628800, -1.0 / 479001600)
+_X_MINUS_SIN_SERIES = (
+    1.0 / 6, -1.0 / 120, 1.0 / 5040, -1.0 / 362880, 1.0 / 39916800, -1.0 / 6227020800
+)
+_HALF_COT_SERIES = (
+    1.0 / 12, 1.0 / 720, 1.0 / 30240, 1.0 / 1209600, 1.0 / 47900160, 691.0 / 1307674368000
+)
+
+
+def one_minus_cos_over_sq_sqrt(x2):
+    """(1 − cos θ) / θ² as a function of x = θ² ≥ 0 (Rodrigues' Ω² coefficient; the Ω
+    coefficient of the SE(3) V matrix), smooth at 0 to every order. The closed form is
+    2 sin²(θ/2) / θ², which has no cancellation."""
+    small = x2 < eps_sq(x2, "cancel")
+    safe = jnp.where(small, 1.0, x2)
+    half = 0.5 * jnp.sqrt(safe)
+    return jnp.where(small, _horner(x2, _VERSINE_SERIES), 2.0 * jnp.sin(half) ** 2 / safe)
+
+
+def x_minus_sin_over_cube_sqrt(x2):
+    """(θ − sin θ) / θ³ as a function of x = θ² ≥ 0 (the Ω² coefficient of the SE(3) V
+    matrix), smooth at 0 to every order."""
+    small = x2 < eps_sq(x2, "cancel")
+    safe = jnp.where(small, 1.0, x2)
+    root = jnp.sqrt(safe)
+    closed = (root - jnp.sin(root)) / (safe * root)
+    return jnp.where(small, _horner(x2, _X_MINUS_SIN_SERIES), closed)
+
+
+def half_cot_ratio_sqrt(x2):
+    """(1 − (θ/2) cot(θ/2)) / θ² as a function of x = θ², for 0 ≤ θ < 2π: the Ω² coefficient
+    of V⁻¹ = I − Ω/2 + c Ω² (SE(3) log) and of the inverse so(3) Jacobian. It is 1/12 at
+    θ = 0 and 1/π² at θ = π; smooth at 0 to every order."""
+    small = x2 < eps_sq(x2, "cancel")
+    safe = jnp.where(small, 1.0, x2)
+    half = 0.5 * jnp.sqrt(safe)
+    closed = (1.0 - half * jnp.cos(half) / jnp.sin(half)) / safe
+    return jnp.where(small, _horner(x2, _HALF_COT_SERIES), closed)
+
+
+def atan2_sqrt_ratio(y2, x):
+    """atan2(√y2, x) / √y2 for y2 ≥ 0 and x ≥ 0 (the quaternion log's θ/(2‖v‖) with y2 = ‖v‖²
+    and x = w ≥ 0), smooth at y2 = 0 to every order.
+
+    For √y2 < x it is atan_sqrt_ratio(y2/x²)/x (a smooth function of y2, exact derivatives at
+    y2 = 0); otherwise the closed form, where √y2 ≥ x ≥ 0 keeps the division safe. At
+    y2 = x = 0 (no direction at all) it returns 0 with zero derivatives.
+    """
+    narrow = y2 < x * x
+    x_safe = jnp.where(narrow, x, 1.0)
+    narrow_value = atan_sqrt_ratio(jnp.where(narrow, y2 / (x_safe * x_safe), 0.0)) / x_safe
+    degenerate = ~narrow & (y2 <= 0)
+    root = jnp.sqrt(jnp.where(narrow | degenerate, 1.0, y2))
+    wide_value = jnp.where(degenerate, 0.0, jnp.arctan2(root, jnp.where(narrow, 1.0, x)) / root)
+    return jnp.where(narrow, narrow_value, wide_value)

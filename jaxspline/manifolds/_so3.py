@@ -1,0 +1,323 @@
+"""SO(3), the rotation group, as rotation matrices or unit quaternions (Section 4.1, Fig. 2).
+
+Tangent coordinates are angular velocities ω ∈ R³ with ``hat(ω) = [[0, −ω₃, ω₂], [ω₃, 0, −ω₁],
+[−ω₂, ω₁, 0]]`` (so hat(ω) x = ω × x), in the spatial (ṡ = hat(ω) s, default) or body
+(ṡ = s hat(ω)) convention; see :mod:`jaxspline.manifolds._lie`.
+
+Numerics (shared/research/numerics-and-edge-cases.md §1–2, (b)):
+
+* exp: Rodrigues' formula R = I + (sin θ/θ) Ω + ((1 − cos θ)/θ²) Ω² with both coefficients
+  written as functions of θ² = ‖ω‖² (double-``where`` Taylor branches, no square root at
+  ω = 0), so values and derivatives of every order are exact at ω = 0.
+* log: matrix → quaternion by Shepperd's/Markley's method (the best-conditioned of four
+  candidates, chosen with ``argmax``, no square root of a small number), then
+  θ = 2 atan2(‖v‖, |w|) and ω = (θ/‖v‖) sign(w) v with a Taylor branch at v = 0. Never
+  arccos, never (R − Rᵀ)/(2 sin θ). Accurate to a few ulps (absolute) at the identity, at
+  θ = π − 1e-6 and at π, in float32 and float64, with finite gradients everywhere.
+* Angle π: the log is discontinuous there (±ω are both logs). The quaternion is made
+  canonical (w ≥ 0); at w = 0 exactly, the sign is that of the best-conditioned quaternion
+  candidate (its largest component positive), e.g. log(diag(1, −1, −1)) = (π, 0, 0). This is
+  deterministic; ‖log‖ = π either way.
+
+Quaternions are (w, x, y, z) (scalar first), Hamilton product, active rotations:
+``quaternion_to_matrix(a ⊗ b) = quaternion_to_matrix(a) @ quaternion_to_matrix(b)``.
+q and −q are the same rotation; ``log``/``geodesic`` take the short way (the relative
+quaternion is flipped to w ≥ 0), so the quaternion path maps onto the matrix path, although
+``geodesic(p, q, 1)`` may return −q.
+
+The module-level helpers accept any leading batch shape; the manifold methods act on one point.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+
+from .._numerics import (
+    atan2_sqrt_ratio,
+    cos_sqrt,
+    one_minus_cos_over_sq_sqrt,
+    safe_normalize,
+    sinc_sqrt,
+)
+from ._base import Array
+from ._lie import MatrixLieGroup, matmul, rotation_error
+
+__all__ = [
+    "SO3",
+    "hat3",
+    "vee3",
+    "so3_exp",
+    "so3_log",
+    "quaternion_exp",
+    "quaternion_log",
+    "quaternion_multiply",
+    "quaternion_conjugate",
+    "quaternion_to_matrix",
+    "matrix_to_quaternion",
+]
+
+_REPRESENTATIONS = ("matrix", "quaternion")
+
+
+# --- so(3) ------------------------------------------------------------------------------------
+def hat3(omega: Array) -> Array:
+    """(..., 3) -> (..., 3, 3): the skew matrix with hat(ω) x = ω × x."""
+    w1, w2, w3 = omega[..., 0], omega[..., 1], omega[..., 2]
+    z = jnp.zeros_like(w1)
+    return jnp.stack(
+        [
+            jnp.stack([z, -w3, w2], axis=-1),
+            jnp.stack([w3, z, -w1], axis=-1),
+            jnp.stack([-w2, w1, z], axis=-1),
+        ],
+        axis=-2,
+    )
+
+
+def vee3(x: Array) -> Array:
+    """(..., 3, 3) -> (..., 3): inverse of :func:`hat3` on skew matrices (reads the lower
+    triangle: ω = (X₂₁, X₀₂, X₁₀))."""
+    return jnp.stack([x[..., 2, 1], x[..., 0, 2], x[..., 1, 0]], axis=-1)
+
+
+def _skew_vee3(a: Array) -> Array:
+    """vee of the skew part (a − aᵀ)/2: the Frobenius-orthogonal projection onto so(3)."""
+    return 0.5 * jnp.stack(
+        [a[..., 2, 1] - a[..., 1, 2], a[..., 0, 2] - a[..., 2, 0], a[..., 1, 0] - a[..., 0, 1]],
+        axis=-1,
+    )
+
+
+# --- rotation matrices ------------------------------------------------------------------------
+def so3_exp(omega: Array) -> Array:
+    """Rodrigues' formula: (..., 3) -> (..., 3, 3) rotation matrix exp(hat(ω)).
+
+    R = I + a Ω + b Ω² with a = sin θ/θ, b = (1 − cos θ)/θ², θ = ‖ω‖, both evaluated as
+    functions of θ² (exact derivatives of every order at ω = 0). Any ‖ω‖ (also > 2π).
+    """
+    t2 = jnp.sum(omega * omega, axis=-1)
+    a = sinc_sqrt(t2)[..., None, None]
+    b = one_minus_cos_over_sq_sqrt(t2)[..., None, None]
+    eye = jnp.eye(3, dtype=omega.dtype)
+    # Ω² = ω ωᵀ − θ² I (no matrix product needed).
+    omega_sq = omega[..., :, None] * omega[..., None, :] - t2[..., None, None] * eye
+    return eye + a * hat3(omega) + b * omega_sq
+
+
+def so3_log(r: Array) -> Array:
+    """Principal log of a rotation matrix: (..., 3, 3) -> (..., 3), ‖ω‖ ∈ [0, π].
+
+    Through :func:`matrix_to_quaternion` and :func:`quaternion_log` (see the module
+    docstring for the accuracy and the policy at θ = π). A matrix that is not exactly
+    orthogonal is treated through its quaternion (the best-conditioned candidate, normalized).
+    """
+    return quaternion_log(matrix_to_quaternion(r))
+
+
+# --- quaternions ------------------------------------------------------------------------------
+def quaternion_multiply(a: Array, b: Array) -> Array:
+    """Hamilton product a ⊗ b of (..., 4) quaternions in (w, x, y, z) order."""
+    aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
+    bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
+    return jnp.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        axis=-1,
+    )
+
+
+def quaternion_conjugate(q: Array) -> Array:
+    """(w, x, y, z) -> (w, −x, −y, −z): the inverse of a unit quaternion."""
+    return q * jnp.asarray([1.0, -1.0, -1.0, -1.0], dtype=q.dtype)
+
+
+def quaternion_exp(omega: Array) -> Array:
+    """(..., 3) -> (..., 4): the unit quaternion (cos(θ/2), sin(θ/2) ω/θ) of exp(hat(ω)),
+    θ = ‖ω‖, with both parts as functions of θ² (exact derivatives at ω = 0). Not
+    canonicalized: w < 0 when θ > π, so that t ↦ quaternion_exp(t ω) is continuous."""
+    quarter_t2 = 0.25 * jnp.sum(omega * omega, axis=-1)
+    w = cos_sqrt(quarter_t2)
+    v = (0.5 * sinc_sqrt(quarter_t2))[..., None] * omega
+    return jnp.concatenate([w[..., None], v], axis=-1)
+
+
+def quaternion_log(q: Array) -> Array:
+    """(..., 4) -> (..., 3): ω with quaternion_exp(ω) = ±q/‖q‖ and ‖ω‖ ∈ [0, π].
+
+    q is first flipped to w ≥ 0 (the short way), then θ = 2 atan2(‖v‖, w) and
+    ω = (θ/‖v‖) v, with θ/‖v‖ from :func:`~jaxspline._numerics.atan2_sqrt_ratio` (Taylor
+    branch at v = 0; no division by a small ‖v‖). Scale invariant, so q need not be unit.
+    """
+    sign = jnp.where(q[..., :1] < 0, -1.0, 1.0).astype(q.dtype)
+    q = sign * q
+    w, v = q[..., 0], q[..., 1:]
+    ratio = atan2_sqrt_ratio(jnp.sum(v * v, axis=-1), w)
+    return (2.0 * ratio)[..., None] * v
+
+
+def quaternion_to_matrix(q: Array) -> Array:
+    """(..., 4) unit quaternion (w, x, y, z) -> (..., 3, 3) rotation matrix.
+
+    Uses s = 2/‖q‖², so any nonzero q gives an exact rotation of q/‖q‖.
+    """
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    n2 = jnp.sum(q * q, axis=-1)
+    s = 2.0 / jnp.where(n2 > 0, n2, 1.0)
+    xx, yy, zz = s * x * x, s * y * y, s * z * z
+    xy, xz, yz = s * x * y, s * x * z, s * y * z
+    wx, wy, wz = s * w * x, s * w * y, s * w * z
+    return jnp.stack(
+        [
+            jnp.stack([1.0 - (yy + zz), xy - wz, xz + wy], axis=-1),
+            jnp.stack([xy + wz, 1.0 - (xx + zz), yz - wx], axis=-1),
+            jnp.stack([xz - wy, yz + wx, 1.0 - (xx + yy)], axis=-1),
+        ],
+        axis=-2,
+    )
+
+
+def matrix_to_quaternion(r: Array) -> Array:
+    """(..., 3, 3) rotation matrix -> (..., 4) unit quaternion (w, x, y, z) with w ≥ 0.
+
+    Shepperd's method in Markley's form (branchless): the four vectors 4 qᵢ q (i = w, x, y, z)
+    are built from sums and differences of entries of r; the one with the largest diagonal
+    entry 4 qᵢ² ≥ 1 is selected with ``argmax`` and normalized, so the normalization never
+    divides by less than 2 and the gradient is finite everywhere (also at the identity and at
+    angle π). For a matrix that is not exactly orthogonal the result is still a unit
+    quaternion (a nearby rotation).
+    """
+    r00, r01, r02 = r[..., 0, 0], r[..., 0, 1], r[..., 0, 2]
+    r10, r11, r12 = r[..., 1, 0], r[..., 1, 1], r[..., 1, 2]
+    r20, r21, r22 = r[..., 2, 0], r[..., 2, 1], r[..., 2, 2]
+    tr = r00 + r11 + r22
+    candidates = jnp.stack(
+        [
+            jnp.stack([1.0 + tr, r21 - r12, r02 - r20, r10 - r01], axis=-1),
+            jnp.stack([r21 - r12, 1.0 + r00 - r11 - r22, r01 + r10, r02 + r20], axis=-1),
+            jnp.stack([r02 - r20, r01 + r10, 1.0 - r00 + r11 - r22, r12 + r21], axis=-1),
+            jnp.stack([r10 - r01, r02 + r20, r12 + r21, 1.0 - r00 - r11 + r22], axis=-1),
+        ],
+        axis=-2,
+    )
+    diagonal = jnp.diagonal(candidates, axis1=-2, axis2=-1)
+    choice = jax.nn.one_hot(jnp.argmax(diagonal, axis=-1), 4, dtype=r.dtype)
+    q = safe_normalize(jnp.sum(choice[..., :, None] * candidates, axis=-2))
+    return jnp.where(q[..., :1] < 0, -q, q)
+
+
+# --- the manifold -----------------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class SO3(MatrixLieGroup):
+    """The rotation group SO(3) with its bi-invariant metric (Section 4.1).
+
+    Attributes:
+      convention: ``"spatial"`` (default, ṡ = hat(ω) s as in eq. 15) or ``"body"``
+        (ṡ = s hat(ω)). Keyword-only.
+      representation: ``"matrix"`` (default; points are (3, 3) rotation matrices, ambient
+        velocities (3, 3) matrices ṡ) or ``"quaternion"`` (points are (4,) unit quaternions
+        (w, x, y, z); ambient velocities q̇ = ½ (0, ω) ⊗ q (spatial) or ½ q ⊗ (0, ω) (body)).
+        Keyword-only. Both give the same rotation curves.
+
+    Tangent coordinates: ω ∈ R³, shape (3,), in both representations (``hat``/``vee`` map
+    to and from 3x3 skew matrices in both). ``inner`` is the Euclidean product of ω (half the
+    Frobenius product of hat(ω): the bi-invariant metric, up to that factor). The static
+    methods :meth:`quaternion_to_matrix` / :meth:`matrix_to_quaternion` convert points.
+
+    Example:
+      >>> import jax.numpy as jnp
+      >>> from jaxspline.manifolds import SO3
+      >>> so3 = SO3()
+      >>> r = so3.exp(jnp.eye(3), jnp.array([0.0, 0.0, jnp.pi / 2]))
+      >>> bool(jnp.allclose(r @ jnp.array([1.0, 0.0, 0.0]), jnp.array([0.0, 1.0, 0.0]), atol=1e-6))
+      True
+    """
+
+    representation: str = dataclasses.field(default="matrix", kw_only=True)
+
+    def __post_init__(self):
+        super().__post_init__()
+        if self.representation not in _REPRESENTATIONS:
+            raise ValueError(
+                "SO3: `representation` must be 'matrix' or 'quaternion'; "
+                f"got {self.representation!r}"
+            )
+
+    quaternion_to_matrix = staticmethod(quaternion_to_matrix)
+    matrix_to_quaternion = staticmethod(matrix_to_quaternion)
+
+    @property
+    def _quat(self) -> bool:
+        return self.representation == "quaternion"
+
+    # --- shapes ---
+    @property
+    def point_shape(self):
+        return (4,) if self._quat else (3, 3)
+
+    @property
+    def tangent_shape(self):
+        return (3,)
+
+    @property
+    def dim(self):
+        return 3
+
+    # --- the group ---
+    def hat(self, xi):
+        return hat3(xi)
+
+    def vee(self, x):
+        return vee3(x)
+
+    def group_exp(self, xi):
+        return quaternion_exp(xi) if self._quat else so3_exp(xi)
+
+    def group_log(self, g):
+        return quaternion_log(g) if self._quat else so3_log(g)
+
+    def compose(self, a, b):
+        return quaternion_multiply(a, b) if self._quat else matmul(a, b)
+
+    def inverse(self, g):
+        return quaternion_conjugate(g) if self._quat else g.T
+
+    def identity(self, dtype=None):
+        dtype = dtype or jnp.result_type(float)
+        if self._quat:
+            return jnp.asarray([1.0, 0.0, 0.0, 0.0], dtype=dtype)
+        return jnp.eye(3, dtype=dtype)
+
+    def algebra_to_ambient(self, xi):
+        if self._quat:
+            return jnp.concatenate([jnp.zeros_like(xi[:1]), 0.5 * xi])
+        return hat3(xi)
+
+    def project_algebra(self, a):
+        """Matrix: vee of the skew part of a (Frobenius-orthogonal projection onto so(3)).
+        Quaternion: 2 × the vector part of a (orthogonal projection onto pure quaternions)."""
+        return 2.0 * a[1:] if self._quat else _skew_vee3(a)
+
+    # --- conversions of points of this manifold ---
+    def to_matrix(self, p: Array) -> Array:
+        """A point (either representation, any batch shape) as a rotation matrix."""
+        return quaternion_to_matrix(p) if self._quat else p
+
+    # --- sampling and checks ---
+    def random_point(self, key, shape=(), dtype=None):
+        """Haar-uniform rotations (a normalized standard-normal quaternion)."""
+        dtype = dtype or jnp.result_type(float)
+        q = safe_normalize(jax.random.normal(key, (*shape, 4), dtype=dtype))
+        return q if self._quat else quaternion_to_matrix(q)
+
+    def point_error(self, p):
+        """Matrix: ‖pᵀp − I‖_F + |det p − 1|. Quaternion: |‖q‖ − 1|."""
+        if self._quat:
+            return jnp.abs(jnp.sqrt(jnp.sum(p * p)) - 1.0)
+        return rotation_error(p)
