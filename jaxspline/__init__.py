@@ -4,12 +4,23 @@ Implements Jakubiak, Silva Leite & Rodrigues, "A two-step algorithm of smooth sp
 generation on Riemannian manifolds", J. Comput. Appl. Math. 194 (2006) 177–191.
 """
 
+from ._objectives import OBJECTIVES as OBJECTIVES
+from ._objectives import acceleration_limit_penalty as acceleration_limit_penalty
+from ._objectives import arc_length as arc_length
+from ._objectives import energy as energy
+from ._objectives import get_objective as get_objective
+from ._objectives import peak_acceleration as peak_acceleration
+from ._objectives import peak_speed as peak_speed
+from ._objectives import speed_limit_penalty as speed_limit_penalty
+from ._objectives import total_time as total_time
 from ._smoothing import Smoothing as Smoothing
 from ._smoothing import learnable_smoothing as learnable_smoothing
 from ._smoothing import smoothing as smoothing
 from ._spline import Spline as Spline
 from ._spline import interpolate as interpolate
 from ._spline import validate as validate
+from ._tune import TuneHistory as TuneHistory
+from ._tune import tune as tune
 from .manifolds import SE3 as SE3
 from .manifolds import SO as SO
 from .manifolds import SO3 as SO3
@@ -26,12 +37,23 @@ __all__ = [
     "SO3",
     "Euclidean",
     "Manifold",
+    "OBJECTIVES",
     "Product",
     "Smoothing",
     "Sphere",
     "Spline",
+    "TuneHistory",
+    "acceleration_limit_penalty",
+    "arc_length",
+    "energy",
+    "get_objective",
     "interpolate",
     "learnable_smoothing",
+    "peak_acceleration",
+    "peak_speed",
     "smoothing",
+    "speed_limit_penalty",
+    "total_time",
+    "tune",
     "validate",
 ]

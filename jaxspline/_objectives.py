@@ -1,0 +1,345 @@
+"""Differentiable objectives of a spline: energies, arc length, peaks, limit penalties.
+
+Every function here is a pure function of a :class:`~jaxspline.Spline` returning a scalar, so
+``jax.grad`` flows into the points, the velocities, the knot times and the parameters of a
+learnable smoothing function, and ``jax.vmap`` applies to a batch of splines.
+
+Conventions
+-----------
+* Integrals run over [t_0, t_{n−1}] in real time. Segment i is [t_i, t_{i+1}],
+  h_i = t_{i+1} − t_i, τ = (t − t_i)/h_i, dt = h_i dτ.
+* Quadrature is Gauss–Legendre with ``nodes`` nodes per segment (nodes and weights from
+  ``numpy.polynomial.legendre.leggauss`` at trace time, so ``nodes`` is static). It integrates
+  polynomials of degree <= 2·nodes − 1 exactly on each segment.
+* Norms on a manifold are ``manifold.inner`` of tangent coordinates (for SO3 with ṡ = hat(ξ) s,
+  whatever metric the manifold defines on ξ; in R^d the Euclidean norm).
+* Derivatives of order j on a manifold are *covariant* (the Levi-Civita connection of the
+  metric induced by the embedding that ``manifold.project`` projects from, Section 4.1):
+
+  - j = 1: ṡ in tangent coordinates, ``project(s, ds/dt)`` (= ``spline.velocity``);
+  - j = 2: the covariant acceleration D ṡ/dt = ``project(s, s̈)``
+    (= ``spline.covariant_acceleration``);
+  - j = 3: the covariant jerk D²ṡ/dt² = ``project(s, dA/dt)`` where
+    A(t) = ``to_ambient(s, project(s, s̈))`` is the covariant-acceleration field written in the
+    ambient space. This is the covariant derivative of the field D ṡ/dt along s (not the
+    projection of the ambient third derivative, which differs by curvature terms).
+
+  In R^d all three reduce to the ordinary derivatives s', s'', s'''.
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .manifolds._euclidean import Euclidean
+
+__all__ = [
+    "energy",
+    "arc_length",
+    "peak_speed",
+    "peak_acceleration",
+    "total_time",
+    "speed_limit_penalty",
+    "acceleration_limit_penalty",
+    "get_objective",
+    "OBJECTIVES",
+]
+
+#: Default Gauss–Legendre nodes per segment for quadrature on manifolds.
+DEFAULT_NODES = 16
+#: Default uniformly spaced samples per segment (endpoints included) for peak values.
+DEFAULT_SAMPLES = 33
+
+_ORDER_NAMES = {1: "velocity", 2: "acceleration", 3: "jerk", 4: "snap"}
+
+
+# --- helpers -----------------------------------------------------------------------------
+
+
+def _check_int(name, value, minimum):
+    if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < minimum:
+        raise ValueError(f"`{name}` must be an integer >= {minimum}; got {value!r}")
+    return int(value)
+
+
+def _gauss_legendre(nodes: int, dtype):
+    """Nodes τ_k ∈ (0, 1) and weights w_k (Σ w_k = 1) of the ``nodes``-point rule on [0, 1]."""
+    x, w = np.polynomial.legendre.leggauss(nodes)
+    return jnp.asarray((x + 1.0) / 2.0, dtype=dtype), jnp.asarray(w / 2.0, dtype=dtype)
+
+
+def _segment_times(spline, tau):
+    """Real times t_i + h_i τ_k, shape ``(n − 1, len(tau))``, and h, shape ``(n − 1,)``."""
+    times = spline.times
+    h = times[1:] - times[:-1]
+    return times[:-1, None] + h[:, None] * tau[None, :], h
+
+
+def _quadrature(spline, integrand, nodes):
+    """Σ_i h_i Σ_k w_k f(t_i + h_i τ_k) for ``integrand(t_flat) -> (N,)``."""
+    nodes = _check_int("nodes", nodes, 1)
+    tau, w = _gauss_legendre(nodes, spline.dtype)
+    t, h = _segment_times(spline, tau)
+    values = integrand(t.reshape(-1)).reshape(t.shape)
+    return jnp.sum(h * jnp.sum(values * w[None, :], axis=1))
+
+
+def _uniform_samples(spline, samples):
+    """Real times on a uniform τ grid per segment (both endpoints included), flattened."""
+    samples = _check_int("samples", samples, 2)
+    tau = jnp.linspace(0.0, 1.0, samples, dtype=spline.dtype)
+    t, _ = _segment_times(spline, tau)
+    return t.reshape(-1)
+
+
+def _jet(spline, t, order):
+    """[s, ds/dt, ..., d^order s/dt^order] at flat times ``t`` (N,), by nested forward mode."""
+
+    def lift(f):
+        def g(x):
+            primal, tangent = jax.jvp(f, (x,), (jnp.ones_like(x),))
+            return (*primal, tangent[-1])
+
+        return g
+
+    f = lambda x: (spline(x),)  # noqa: E731
+    for _ in range(order):
+        f = lift(f)
+    return list(f(t))
+
+
+def _vmap(fn, *args):
+    return jax.vmap(fn)(*args)
+
+
+def _sq_norm(manifold, s, v):
+    """‖v‖² at s, per point: (N,)."""
+    if isinstance(manifold, Euclidean):
+        return jnp.sum(v * v, axis=-1)
+    return _vmap(manifold.inner, s, v, v)
+
+
+def _covariant_sq_norm(spline, t, order):
+    """‖D^j s‖² at flat times ``t`` (N,) for j = order (see the module docstring)."""
+    man = spline.manifold
+    if isinstance(man, Euclidean):
+        d = spline.derivative(t, order)
+        return jnp.sum(d * d, axis=-1)
+    if order == 0:
+        raise ValueError("energy: `order` must be >= 1 on a manifold (order 0 has no meaning)")
+    if order in (1, 2):
+        jet = _jet(spline, t, order)
+        s = jet[0]
+        v = _vmap(man.project, s, jet[order])
+        return _vmap(man.inner, s, v, v)
+    if order == 3:
+
+        def field(x):
+            s, _, sdd = _jet(spline, x, 2)
+            acc = _vmap(man.project, s, sdd)
+            return s, _vmap(man.to_ambient, s, acc)
+
+        (s, _), (_, dacc) = jax.jvp(field, (t,), (jnp.ones_like(t),))
+        jerk = _vmap(man.project, s, dacc)
+        return _vmap(man.inner, s, jerk, jerk)
+    raise ValueError(
+        f"energy: `order` must be 1, 2 or 3 on {man!r} (velocity, covariant acceleration, "
+        f"covariant jerk); got {order}. Any order is available in R^d."
+    )
+
+
+def _speed_sq(spline, t):
+    return _covariant_sq_norm(spline, t, 1)
+
+
+def _accel_sq(spline, t):
+    return _covariant_sq_norm(spline, t, 2)
+
+
+def _safe_sqrt(x):
+    pos = x > 0
+    return jnp.where(pos, jnp.sqrt(jnp.where(pos, x, 1.0)), 0.0)
+
+
+def _peak(sq, p):
+    """max_k √sq_k (p=None), or the p-norm (Σ_k sq_k^{p/2})^{1/p}, a smooth upper bound."""
+    if p is None:
+        return _safe_sqrt(jnp.max(sq))
+    if not (isinstance(p, (int, float, np.integer, np.floating)) and p >= 2):
+        raise ValueError(f"`p` must be None or a number >= 2; got {p!r}")
+    # Scale by the (gradient-stopped) max: the p-norm is homogeneous, so this changes neither
+    # the value nor the gradient, only avoids overflow of sq^{p/2}.
+    top = jax.lax.stop_gradient(jnp.max(sq))
+    top = jnp.where(top > 0, top, 1.0)
+    mean = jnp.sum((sq / top) ** (0.5 * p))
+    return _safe_sqrt(top * mean ** (2.0 / p))
+
+
+# --- energies ------------------------------------------------------------------------------
+
+
+def energy(spline, order: int = 2, *, nodes: int | None = None):
+    """E_j = ∫_{t_0}^{t_{n−1}} ‖D^j s(t)‖² dt, the energy of the j-th (covariant) derivative.
+
+    Args:
+      spline: a :class:`~jaxspline.Spline` (any manifold).
+      order: j. R^d: any j >= 0 (1 velocity, 2 acceleration, 3 jerk, 4 snap). Manifolds:
+        1 (∫‖ṡ‖²), 2 (covariant acceleration ∫‖D ṡ/dt‖², Section 4.1) or 3 (covariant jerk
+        ∫‖D²ṡ/dt²‖²; see the module docstring for what is computed).
+      nodes: Gauss–Legendre nodes per segment. ``None``: in R^d the **exact** integral of the
+        segment polynomials (below); on manifolds 16 nodes per segment.
+
+    Returns a scalar of the spline's dtype.
+
+    Exact evaluation in R^d: segment i is a polynomial q_i(τ) = Σ_a c_a τ^a in τ (Remark 3.2,
+    ``spline.segment_coefficients(real_time=False)``), so s^(j)(t) = h_i^{−j} q_i^(j)(τ) and
+
+      ∫_{t_i}^{t_{i+1}} ‖s^(j)‖² dt = h_i^{1−2j} ∫_0^1 ‖q_i^(j)(τ)‖² dτ.
+
+    The τ-polynomial is rewritten in u = 2τ − 1 ∈ [−1, 1] (a better-conditioned monomial
+    basis) and integrated exactly with ∫_{−1}^{1} u^{a+b} du = 2/(a+b+1) for a + b even.
+
+    >>> import jax.numpy as jnp, jaxspline as js
+    >>> s = js.interpolate(jnp.array([0., 2.]), jnp.array([[0.], [2.]]), jnp.ones((2, 1)), m=2)
+    >>> round(float(js.energy(s, order=1)), 12)   # s(t) = t: ∫_0^2 1 dt
+    2.0
+    """
+    order = _check_int("order", order, 0)
+    if nodes is None and isinstance(spline.manifold, Euclidean):
+        return _exact_euclidean_energy(spline, order)
+    if nodes is None:
+        nodes = DEFAULT_NODES
+    return _quadrature(spline, lambda t: _covariant_sq_norm(spline, t, order), nodes)
+
+
+def _exact_euclidean_energy(spline, order):
+    c = spline.segment_coefficients(real_time=False)  # (N, D + 1, d), powers of τ
+    n_coef = c.shape[1]
+    h = spline.times[1:] - spline.times[:-1]
+    if order >= n_coef:
+        return jnp.zeros((), dtype=c.dtype)
+    # τ = (u + 1)/2: τ^a = 2^{−a} Σ_b C(a, b) u^b  (all terms positive: no new cancellation).
+    to_u = np.zeros((n_coef, n_coef))
+    for a in range(n_coef):
+        for b in range(a + 1):
+            to_u[b, a] = math.comb(a, b) / 2.0**a
+    cu = jnp.einsum("ba,nad->nbd", jnp.asarray(to_u, dtype=c.dtype), c)
+    # d/dτ = 2 d/du: derivative coefficients of order j in u, times 2^j.
+    k = n_coef - order
+    mult = np.array([math.perm(a + order, order) for a in range(k)], dtype=np.float64)
+    b = cu[:, order:, :] * jnp.asarray(mult * 2.0**order, dtype=c.dtype)[None, :, None]
+    ab = np.add.outer(np.arange(k), np.arange(k))
+    gram = np.where(ab % 2 == 0, 1.0 / (ab + 1.0), 0.0)  # ½ ∫_{−1}^{1} u^{a+b} du
+    per_segment = jnp.einsum("nad,ab,nbd->n", b, jnp.asarray(gram, dtype=c.dtype), b)
+    return jnp.sum(per_segment * h ** (1 - 2 * order))
+
+
+def arc_length(spline, *, nodes: int = DEFAULT_NODES):
+    """L = ∫_{t_0}^{t_{n−1}} ‖ṡ(t)‖ dt by Gauss–Legendre quadrature (``nodes`` per segment).
+
+    The integrand is not polynomial, so the result is a quadrature approximation in R^d too.
+    The square root is guarded so the gradient is finite where the speed vanishes.
+    """
+    return _quadrature(spline, lambda t: _safe_sqrt(_speed_sq(spline, t)), nodes)
+
+
+def total_time(spline):
+    """t_{n−1} − t_0 (a scalar; differentiable in the knot times)."""
+    return spline.times[-1] - spline.times[0]
+
+
+def peak_speed(spline, *, samples: int = DEFAULT_SAMPLES, p: float | None = None):
+    """Peak speed max_t ‖ṡ(t)‖ over a uniform grid of ``samples`` τ per segment (knots included).
+
+    ``p=None``: the exact maximum of the samples (differentiable almost everywhere; the
+    gradient is that of the maximising sample). ``p >= 2``: the smooth p-norm
+    (Σ_k ‖ṡ(t_k)‖^p)^{1/p}, an upper bound of the sampled max within a factor N^{1/p}
+    (N = samples·(n − 1)); use it as a differentiable surrogate.
+    """
+    return _peak(_speed_sq(spline, _uniform_samples(spline, samples)), p)
+
+
+def peak_acceleration(spline, *, samples: int = DEFAULT_SAMPLES, p: float | None = None):
+    """Peak (covariant) acceleration max_t ‖D ṡ/dt‖ over a uniform grid; ``p`` as
+    :func:`peak_speed`. In R^d, ‖s̈‖."""
+    return _peak(_accel_sq(spline, _uniform_samples(spline, samples)), p)
+
+
+def speed_limit_penalty(spline, vmax, *, nodes: int = DEFAULT_NODES):
+    """∫ max(0, ‖ṡ‖² − vmax²)² dt: zero when the speed stays below ``vmax``, C¹ in the
+    parameters, growing like the fourth power of the excess. By quadrature."""
+    vmax = jnp.asarray(vmax, dtype=spline.dtype)
+    return _quadrature(
+        spline, lambda t: jnp.maximum(_speed_sq(spline, t) - vmax**2, 0.0) ** 2, nodes
+    )
+
+
+def acceleration_limit_penalty(spline, amax, *, nodes: int = DEFAULT_NODES):
+    """∫ max(0, ‖D ṡ/dt‖² − amax²)² dt, as :func:`speed_limit_penalty` for the acceleration."""
+    amax = jnp.asarray(amax, dtype=spline.dtype)
+    return _quadrature(
+        spline, lambda t: jnp.maximum(_accel_sq(spline, t) - amax**2, 0.0) ** 2, nodes
+    )
+
+
+# --- objectives by name ----------------------------------------------------------------------
+
+
+def _velocity_energy(spline):
+    return energy(spline, 1)
+
+
+def _acceleration_energy(spline):
+    return energy(spline, 2)
+
+
+def _jerk_energy(spline):
+    return energy(spline, 3)
+
+
+def _snap_energy(spline):
+    return energy(spline, 4)
+
+
+def _soft_peak_speed(spline):
+    return peak_speed(spline, p=16)
+
+
+def _soft_peak_acceleration(spline):
+    return peak_acceleration(spline, p=16)
+
+
+#: Named objectives for :func:`jaxspline.tune`: module-level functions (stable identities,
+#: so the jitted tuning loop is compiled once per name).
+OBJECTIVES = {
+    "velocity": _velocity_energy,
+    "acceleration": _acceleration_energy,
+    "jerk": _jerk_energy,
+    "snap": _snap_energy,
+    "arc_length": arc_length,
+    "total_time": total_time,
+    "peak_speed": _soft_peak_speed,
+    "peak_acceleration": _soft_peak_acceleration,
+}
+
+
+def get_objective(objective):
+    """The objective callable ``spline -> scalar`` for a name in :data:`OBJECTIVES`, or
+    ``objective`` itself if it is callable.
+
+    Names: ``"velocity"``, ``"acceleration"``, ``"jerk"``, ``"snap"`` (``energy`` of order
+    1..4), ``"arc_length"``, ``"total_time"``, ``"peak_speed"`` and ``"peak_acceleration"``
+    (the smooth p-norm surrogates with p = 16).
+    """
+    if callable(objective):
+        return objective
+    if isinstance(objective, str) and objective in OBJECTIVES:
+        return OBJECTIVES[objective]
+    raise ValueError(
+        f"`objective` must be a callable spline -> scalar or one of {sorted(OBJECTIVES)}; "
+        f"got {objective!r}"
+    )

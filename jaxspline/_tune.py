@@ -1,0 +1,511 @@
+"""Gradient-based tuning of velocities, knot times and the smoothing function with optax.
+
+:func:`tune` minimises an objective of a spline (:mod:`jaxspline._objectives`, or any callable
+``spline -> scalar``) over a chosen set of free parameters, keeping every interpolation
+condition (the points at the knot times) exact by construction:
+
+* ``"velocities"``: the interior velocities (optionally the end ones too) in tangent
+  coordinates. After unflattening, each free velocity u at its point p is mapped to
+  ``project(p, to_ambient(p, u))``, the identity on R^d and Lie groups and the orthogonal
+  projection onto T_p S^d on spheres, so the spline always receives tangent velocities.
+* ``"times"``: the interior knot times, as
+  t_j = t_0 + Σ_{i<j} h_i with h = softmax(θ) · (t_{n−1} − t_0): the endpoints are fixed and
+  the times strictly increasing for every θ. θ starts at log h.
+* ``"smoothing"``: the parameters of the learnable family φ' ∝ τ^m (1−τ)^m g(τ)²
+  (:func:`jaxspline.learnable_smoothing`); a spline with the paper's φ_m is first converted to
+  that family with params [1, 0, ..., 0] (the same φ) of degree ``smoothing_degree``.
+
+The whole optimisation is one ``jax.jit`` program (a ``lax.while_loop`` for the default L-BFGS,
+a ``lax.scan`` over ``steps`` for an optax optimizer), compiled once per (objective, free set,
+optimizer, steps, reporting period, shapes): objectives given by name map to module-level
+functions, so repeated calls reuse the compiled loop. A user callable or optimizer is a static
+argument: pass the *same* object to reuse the compilation.
+"""
+
+from __future__ import annotations
+
+import functools
+import sys
+import threading
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from ._objectives import get_objective
+from ._smoothing import Smoothing, smoothing
+from ._spline import Spline, _is_concrete
+from .manifolds._euclidean import Euclidean
+
+__all__ = ["tune", "TuneHistory", "FREE_PARAMETERS"]
+
+#: Names accepted in ``free``.
+FREE_PARAMETERS = ("velocities", "times", "smoothing")
+
+
+class TuneHistory(NamedTuple):
+    """Per-step record of a :func:`tune` run (a pytree; batched under ``jax.vmap``).
+
+    Attributes:
+      loss: ``(steps + 1,)``: the objective after k steps, k = 0..steps (``loss[0]`` is the
+        initial value, ``loss[-1]`` that of the returned spline).
+      grad_norm: ``(steps + 1,)``: the global L2 norm of the gradient w.r.t. the free
+        parameters, at the same iterates.
+      num_steps: ``()`` int: the number of steps that updated the parameters (the loop
+        freezes once converged, so later entries of ``loss`` repeat the final value).
+      converged: ``()`` bool: the gradient-norm criterion was met.
+    """
+
+    loss: Any
+    grad_norm: Any
+    num_steps: Any
+    converged: Any
+
+
+# --- parameterization ----------------------------------------------------------------------
+
+
+def _is_phi_m(phi: Smoothing) -> bool:
+    if phi.params is not None:
+        return False
+    c = phi.coefficients
+    if not _is_concrete(c):
+        return True  # cannot check under tracing; documented: converted as if φ_m
+    ref = smoothing(phi.m).coefficients
+    c = np.asarray(c)
+    return c.shape == ref.shape and np.allclose(c, ref, rtol=1e-6, atol=1e-6)
+
+
+def _prepare(spline: Spline, free, free_ends: bool, smoothing_degree: int):
+    """The initial free parameters (a dict) and the base spline they are merged into."""
+    params = {}
+    if "smoothing" in free:
+        phi = spline.smoothing
+        if phi.params is None:
+            if not _is_phi_m(phi):
+                raise ValueError(
+                    "tune: free 'smoothing' needs φ_m or a learnable smoothing function; "
+                    f"got a fixed smoothing function with coefficients {phi.coefficients!r}"
+                )
+            p0 = jnp.zeros(smoothing_degree + 1, dtype=spline.dtype).at[0].set(1.0)
+            spline = spline.replace(smoothing=Smoothing(phi.m, None, p0))
+        params["smoothing"] = spline.smoothing.params
+    if "velocities" in free:
+        if spline.k < 1:
+            raise ValueError("tune: free 'velocities' needs a spline with velocities (k >= 1)")
+        v = spline.velocities
+        params["velocities"] = v if free_ends else jax.tree.map(lambda x: x[1:-1], v)
+    if "times" in free:
+        params["times"] = jnp.log(spline.times[1:] - spline.times[:-1])
+    return params, spline
+
+
+def _merge(params, base: Spline, free_ends: bool) -> Spline:
+    """The spline of the free parameters ``params`` (see the module docstring)."""
+    changes = {}
+    if "smoothing" in params:
+        changes["smoothing"] = Smoothing(base.smoothing.m, None, params["smoothing"])
+    if "velocities" in params:
+        man = base.manifold
+        u = params["velocities"]
+        pts = base.points if free_ends else jax.tree.map(lambda x: x[1:-1], base.points)
+        if not isinstance(man, Euclidean):
+            u = jax.vmap(lambda p, w: man.project(p, man.to_ambient(p, w)))(pts, u)
+        if not free_ends:
+            u = jax.tree.map(
+                lambda v, w: jnp.concatenate([v[:1], w, v[-1:]], axis=0), base.velocities, u
+            )
+        changes["velocities"] = u
+    if "times" in params:
+        t = base.times
+        h = jax.nn.softmax(params["times"]) * (t[-1] - t[0])
+        times = t[0] + jnp.concatenate([jnp.zeros((1,), t.dtype), jnp.cumsum(h)])
+        changes["times"] = times.at[-1].set(t[-1])
+    return base.replace(**changes)
+
+
+# --- progress reporting --------------------------------------------------------------------
+
+_LISTENERS: dict[int, Any] = {}
+_LISTENER_LOCK = threading.Lock()
+_NEXT_TOKEN = [0]
+
+
+def _register(listener) -> int:
+    with _LISTENER_LOCK:
+        _NEXT_TOKEN[0] += 1
+        token = _NEXT_TOKEN[0]
+        _LISTENERS[token] = listener
+    return token
+
+
+def _report(token, step, loss, grad_norm):
+    """Host side of ``jax.debug.callback``: dispatch to the listener registered for ``token``."""
+    listener = _LISTENERS.get(int(token))
+    if listener is not None:
+        listener(int(step), np.asarray(loss), np.asarray(grad_norm))
+
+
+class _Listener:
+    def __init__(self, callback, bar):
+        self.callback, self.bar = callback, bar
+
+    def __call__(self, step, loss, grad_norm):
+        if self.callback is not None:
+            self.callback(step, loss, grad_norm)
+        if self.bar is not None:
+            self.bar.update(max(0, step + 1 - self.bar.n))
+            self.bar.set_postfix(loss=f"{float(np.min(loss)):.6g}", refresh=False)
+
+
+def _interactive() -> bool:
+    if "ipykernel" in sys.modules:
+        return True
+    return bool(getattr(sys.stderr, "isatty", lambda: False)())
+
+
+def _make_bar(progress, steps):
+    if progress is False:
+        return None
+    try:
+        from tqdm.auto import tqdm
+    except ImportError:
+        if progress:
+            raise ImportError("tune(progress=True) needs tqdm: pip install tqdm") from None
+        return None
+    if progress is None and not _interactive():
+        return None
+    return tqdm(total=steps, desc="tune", leave=False)
+
+
+# --- the jitted loops -----------------------------------------------------------------------
+
+
+class _LBFGS(NamedTuple):
+    """Settings of the default optimizer (hashable: a static argument of the jitted loop)."""
+
+    memory_size: int = 10
+    max_linesearch_steps: int = 30
+    c1: float = 1e-4
+    c2: float = 0.9
+
+
+def _tree_where(pred, a, b):
+    return jax.tree.map(lambda x, y: jnp.where(pred, x, y), a, b)
+
+
+def _all_finite(tree):
+    leaves = [jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(tree)]
+    return jnp.all(jnp.stack(leaves)) if leaves else jnp.ones((), bool)
+
+
+def _lbfgs_loop(loss, params0, steps, rtol, atol, report, settings: _LBFGS):
+    """L-BFGS (optax.scale_by_lbfgs directions) with a weak-Wolfe line search by bisection and
+    expansion, written as ONE ``lax.while_loop`` whose body evaluates ``value_and_grad(loss)``
+    exactly once (the initial point and every line-search trial share that call site).
+
+    Compared with ``optax.lbfgs()`` + zoom line search (whose jitted step holds three copies of
+    the objective's value-and-gradient program: two zoom branches and the
+    ``value_and_grad_from_state`` fallback), this compiles the objective once, which matters
+    for manifold objectives (the covariant acceleration is a second-order forward-mode program
+    whose gradient is ~10^4 HLO ops); under ``vmap`` it also evaluates once per trial.
+
+    Each line search starts at α = 1 (optax's first direction has norm <= 1), halves the
+    bracket when the Armijo condition f(x+αd) <= f + c1 α ∇f·d fails (or the value is not
+    finite; near the roundoff floor Hager–Zhang's approximate decrease test is accepted too),
+    doubles α (or bisects) when the curvature condition ∇f(x+αd)·d >= c2 ∇f·d fails, and
+    accepts when both hold, so y·s > 0 for every memory pair. It stops when the gradient
+    criterion holds, after ``steps`` accepted steps, or when a line search fails
+    (``max_linesearch_steps`` trials: in practice only at the roundoff floor).
+    """
+    vg = jax.value_and_grad(loss)
+    direction = optax.scale_by_lbfgs(memory_size=settings.memory_size)
+    vdot, norm = optax.tree_utils.tree_vdot, optax.tree_utils.tree_norm
+    zeros = optax.tree_utils.tree_zeros_like(params0)
+    f0, _ = jax.eval_shape(vg, params0)
+    fdt = f0.dtype
+    leaves = jax.tree.leaves(params0)
+    pdt = jnp.result_type(*leaves) if leaves else fdt
+    inf = jnp.asarray(jnp.inf, fdt)
+    nan_hist = jnp.full((steps + 1,), jnp.nan, fdt)
+    carry0 = dict(
+        x=params0, f=inf, g=zeros, d=zeros, gd=jnp.zeros((), fdt),
+        lb=direction.init(params0),
+        alpha=jnp.zeros((), pdt), lo=jnp.zeros((), pdt), hi=jnp.asarray(jnp.inf, pdt),
+        ls=jnp.zeros((), jnp.int32), k=jnp.zeros((), jnp.int32),
+        started=jnp.zeros((), bool), done=jnp.asarray(steps == 0),
+        converged=jnp.zeros((), bool), threshold=jnp.zeros((), fdt),
+        loss=nan_hist, gnorm=nan_hist,
+    )
+    if steps == 0:
+        f, g = vg(params0)
+        gn = norm(g)
+        carry0.update(f=f, g=g, loss=nan_hist.at[0].set(f), gnorm=nan_hist.at[0].set(gn),
+                      converged=gn <= atol + rtol * gn)
+        return carry0
+
+    def body(c):
+        xt = jax.tree.map(lambda x, d: x + c["alpha"] * d, c["x"], c["d"])
+        ft, gt = vg(xt)
+        finite = jnp.isfinite(ft) & _all_finite(gt)
+        gtd = vdot(gt, c["d"])
+        started = c["started"]
+        # Armijo, or near the roundoff floor the approximate-Wolfe decrease test of Hager &
+        # Zhang (2005): f(x+αd) <= f + ε|f| and ∇f(x+αd)·d <= (2 c1 − 1) ∇f·d.
+        eps_f = 100.0 * jnp.finfo(fdt).eps * jnp.abs(c["f"])
+        armijo = finite & (
+            (ft <= c["f"] + settings.c1 * c["alpha"] * c["gd"])
+            | ((ft <= c["f"] + eps_f) & (gtd <= (2.0 * settings.c1 - 1.0) * c["gd"]))
+        )
+        curvature = gtd >= settings.c2 * c["gd"]
+        accept = started & armijo & curvature
+        take = ~started | accept  # a new iterate: the initial point or an accepted trial
+        too_long = started & ~armijo
+        too_short = started & armijo & ~curvature
+        ls = c["ls"] + 1
+        failed = started & ~accept & (ls >= settings.max_linesearch_steps)
+        failed = failed | (~started & ~finite)
+
+        # The new iterate (used where `take`).
+        gnorm = norm(gt)
+        threshold = jnp.where(started, c["threshold"], atol + rtol * gnorm)
+        k = jnp.where(started, c["k"] + 1, 0)
+        converged = gnorm <= threshold
+        u, lb = direction.update(gt, c["lb"], xt)
+        d = jax.tree.map(jnp.negative, u)
+        gd = vdot(gt, d)
+        descent = gd < 0
+        d = _tree_where(descent, d, jax.tree.map(jnp.negative, gt))
+        gd = jnp.where(descent, gd, -(gnorm**2))
+        one = jnp.ones((), pdt)
+        new = dict(
+            x=xt, f=ft, g=gt, d=d, gd=gd, lb=lb, alpha=one, lo=jnp.zeros((), pdt),
+            hi=jnp.asarray(jnp.inf, pdt), ls=jnp.zeros((), jnp.int32), k=k,
+            started=jnp.ones((), bool), done=converged | (k >= steps) | ~finite,
+            converged=converged, threshold=threshold,
+            loss=c["loss"].at[k].set(ft), gnorm=c["gnorm"].at[k].set(gnorm),
+        )
+        # A rejected trial: shrink or expand the step.
+        lo = jnp.where(too_short, c["alpha"], c["lo"])
+        hi = jnp.where(too_long, c["alpha"], c["hi"])
+        alpha = jnp.where(jnp.isinf(hi), 2.0 * c["alpha"], 0.5 * (lo + hi))
+        old = dict(c, alpha=alpha, lo=lo, hi=hi, ls=ls, done=failed)
+        out = jax.tree.map(lambda a, b: jnp.where(take, a, b), new, old)
+        if report is not None:
+            report(take & (k % report.every == 0), k, ft, gnorm)
+        return out
+
+    c = jax.lax.while_loop(lambda c: ~c["done"], body, carry0)
+    # Steps after an early stop repeat the final values.
+    idx = jnp.arange(steps + 1)
+    c["loss"] = jnp.where(idx > c["k"], c["f"], c["loss"])
+    c["gnorm"] = jnp.where(idx > c["k"], norm(c["g"]), c["gnorm"])
+    return c
+
+
+def _optax_loop(loss, params0, steps, rtol, atol, report, optimizer):
+    """A ``lax.scan`` of ``steps`` steps of a user optax optimizer (one value_and_grad per step;
+    extra arguments value/grad/value_fn are passed, so ``optax.lbfgs()`` works too)."""
+    vg = jax.value_and_grad(loss)
+    opt = optax.with_extra_args_support(optimizer)
+    norm = optax.tree_utils.tree_norm
+
+    def body(c, i):
+        f, g = vg(c["x"])
+        gnorm = norm(g)
+        finite = jnp.isfinite(f) & _all_finite(g)
+        threshold = jnp.where(i == 0, atol + rtol * gnorm, c["threshold"])
+        converged = finite & (gnorm <= threshold)
+        stop = c["done"] | converged | ~finite
+        # A non-finite iterate: go back to the previous one.
+        x = _tree_where(finite, c["x"], c["prev"])
+        updates, state = opt.update(g, c["state"], x, value=f, grad=g, value_fn=loss)
+        x_new = optax.apply_updates(x, updates)
+        x_new = _tree_where(stop, x, x_new)
+        state = _tree_where(stop, c["state"], state)
+        if report is not None:
+            report(~c["done"] & (i % report.every == 0), i, f, gnorm)
+        k = c["k"] + jnp.where(stop, 0, 1)
+        new = dict(x=x_new, prev=x, state=state, done=stop, k=k, threshold=threshold,
+                   converged=c["converged"] | converged)
+        return new, (f, gnorm)
+
+    carry0 = dict(x=params0, prev=params0, state=opt.init(params0), done=jnp.zeros((), bool),
+                  k=jnp.zeros((), jnp.int32), threshold=jnp.zeros((), rtol.dtype),
+                  converged=jnp.zeros((), bool))
+    c, (fs, gs) = jax.lax.scan(body, carry0, jnp.arange(steps))
+    f, g = vg(c["x"])
+    gnorm = norm(g)
+    finite = jnp.isfinite(f) & _all_finite(g)
+    x = _tree_where(finite, c["x"], c["prev"])
+    if steps == 0:
+        c["threshold"] = atol + rtol * gnorm
+    last_f = fs[-1] if steps else f
+    last_g = gs[-1] if steps else gnorm
+    return dict(
+        x=x, k=c["k"],
+        converged=c["converged"] | (finite & (gnorm <= c["threshold"])),
+        loss=jnp.concatenate([fs, jnp.where(finite, f, last_f)[None]]),
+        gnorm=jnp.concatenate([gs, jnp.where(finite, gnorm, last_g)[None]]),
+    )
+
+
+class _Reporter(NamedTuple):
+    """Host reporting through ``jax.debug.callback``; the host drops calls with flag False
+    (a batched flag cannot gate a ``cond`` under ``vmap``)."""
+
+    token: Any
+    every: int
+
+    def __call__(self, flag, step, loss, grad_norm):
+        jax.debug.callback(_report_if, flag, self.token, step, loss, grad_norm)
+
+
+def _report_if(flag, token, step, loss, grad_norm):
+    flag = np.asarray(flag)
+    if flag.ndim == 0:
+        if bool(flag):
+            _report(token, step, loss, grad_norm)
+    elif flag.any():
+        _report(token, np.max(np.asarray(step)), loss, grad_norm)
+
+
+@functools.partial(
+    jax.jit, static_argnames=("objective", "free_ends", "optimizer", "steps", "every")
+)
+def _run(params0, base, rtol, atol, token, *, objective, free_ends, optimizer, steps, every):
+    def loss(params):
+        return objective(_merge(params, base, free_ends))
+
+    report = _Reporter(token, every) if every else None
+    if optimizer is None or isinstance(optimizer, _LBFGS):
+        settings = optimizer if optimizer is not None else _LBFGS()
+        c = _lbfgs_loop(loss, params0, steps, rtol, atol, report, settings)
+    else:
+        c = _optax_loop(loss, params0, steps, rtol, atol, report, optimizer)
+    if report is not None:
+        report(jnp.ones((), bool), jnp.asarray(steps), c["loss"][-1], c["gnorm"][-1])
+    history = TuneHistory(
+        loss=c["loss"], grad_norm=c["gnorm"], num_steps=c["k"], converged=c["converged"]
+    )
+    return _merge(c["x"], base, free_ends), history
+
+
+def tune(
+    spline: Spline,
+    objective,
+    free=("velocities", "times"),
+    optimizer: optax.GradientTransformation | None = None,
+    steps: int = 100,
+    *,
+    rtol: float = 1e-9,
+    atol: float = 0.0,
+    free_end_velocities: bool = False,
+    smoothing_degree: int = 2,
+    callback=None,
+    progress: bool | None = None,
+    every: int | None = None,
+):
+    """Minimise ``objective(spline)`` over the free parameters; returns ``(tuned, history)``.
+
+    Args:
+      spline: the initial :class:`~jaxspline.Spline` (its points and knot times are the
+        interpolation conditions; they stay exact).
+      objective: a callable ``spline -> scalar`` or a name from
+        :data:`jaxspline.OBJECTIVES` (``"acceleration"``, ``"jerk"``, ``"velocity"``, ``"snap"``,
+        ``"arc_length"``, ``"peak_speed"``, ``"peak_acceleration"``, ``"total_time"``).
+      free: a subset of ``("velocities", "times", "smoothing")`` (a string is one name).
+      optimizer: ``None`` (default): L-BFGS, with optax's ``scale_by_lbfgs`` directions
+        (memory 10) and a weak-Wolfe line search (c1 = 1e-4, c2 = 0.9), in a loop that
+        compiles the objective's value-and-gradient once (see ``_lbfgs_loop``). Or any optax
+        transformation, run for ``steps`` steps in a ``lax.scan``; it is passed
+        ``value=, grad=, value_fn=`` too, so ``optax.lbfgs()`` (zoom line search) works, at
+        about three times the compile time.
+      steps: the number of optimizer steps (static; the loop is a ``lax.scan`` of this length).
+      rtol, atol: convergence: the loop freezes once ‖∇‖ <= atol + rtol·‖∇₀‖ (global L2 norm of
+        the gradient w.r.t. the free parameters; ∇₀ at the initial spline).
+      free_end_velocities: also free the velocities at the first and last knots.
+      smoothing_degree: degree q of g when φ_m is converted to the learnable family
+        (``q + 1`` parameters; φ then has degree 2m + 2q + 1).
+      callback: ``callback(step, loss, grad_norm)`` called on the host every ``every`` steps
+        (through ``jax.debug.callback``; under ``jax.vmap`` once per batch element).
+      progress: a tqdm progress bar: ``None`` shows one when tqdm is installed and the session
+        is interactive (a terminal or a notebook), ``True`` forces it, ``False`` never.
+      every: reporting period in steps; default ``max(1, steps // 100)`` when a callback or a
+        bar is active (no host callbacks are compiled in otherwise).
+
+    Returns:
+      ``(tuned_spline, history)``: the spline at the final parameters (with the learnable φ if
+      ``"smoothing"`` was free) and a :class:`TuneHistory`.
+
+    A batch of independent problems tunes in one call with ``jax.vmap`` over a batched spline
+    (every problem runs the same number of steps; each freezes at its own convergence)::
+
+        batched = jax.vmap(lambda t, p, v: js.interpolate(t, p, v, m=2))(T, P, V)
+        tuned, hist = jax.vmap(lambda s: js.tune(s, "acceleration", steps=50))(batched)
+
+    >>> import jax.numpy as jnp, jaxspline as js
+    >>> t = jnp.array([0., 1., 2., 3.])
+    >>> p = jnp.array([[0., 0.], [1., 1.], [2., 0.], [3., 1.]])
+    >>> s = js.interpolate(t, p, jnp.zeros((4, 2)), m=2)
+    >>> tuned, hist = js.tune(s, "acceleration", free="velocities", steps=30)
+    >>> bool(hist.loss[-1] < hist.loss[0]), bool(hist.converged), hist.loss.shape
+    (True, True, (31,))
+    """
+    if not isinstance(spline, Spline):
+        raise ValueError(f"tune: `spline` must be a jaxspline Spline; got {type(spline)!r}")
+    if isinstance(free, str):
+        free = (free,)
+    free = tuple(free)
+    unknown = [f for f in free if f not in FREE_PARAMETERS]
+    if unknown or not free:
+        raise ValueError(
+            f"tune: `free` must be a non-empty subset of {FREE_PARAMETERS}; got {free!r}"
+        )
+    if not isinstance(steps, (int, np.integer)) or isinstance(steps, bool) or steps < 0:
+        raise ValueError(f"tune: `steps` must be an integer >= 0; got {steps!r}")
+    steps = int(steps)
+    if not isinstance(smoothing_degree, (int, np.integer)) or smoothing_degree < 0:
+        raise ValueError(
+            f"tune: `smoothing_degree` must be an integer >= 0; got {smoothing_degree!r}"
+        )
+    objective = get_objective(objective)
+
+    params0, base = _prepare(spline, free, bool(free_end_velocities), int(smoothing_degree))
+
+    concrete = _is_concrete(params0)
+    # A bar needs a host-side close after the run: only for eager (not traced) calls.
+    bar = _make_bar(progress, steps) if concrete else None
+    active = callback is not None or bar is not None
+    if every is None:
+        every = max(1, steps // 100) if active else 0
+    elif not isinstance(every, (int, np.integer)) or every < 0:
+        raise ValueError(f"tune: `every` must be an integer >= 0; got {every!r}")
+    every = int(every) if active else 0
+    token = _register(_Listener(callback, bar)) if every else 0
+
+    dtype = spline.dtype
+    try:
+        tuned, history = _run(
+            params0,
+            base,
+            jnp.asarray(rtol, dtype),
+            jnp.asarray(atol, dtype),
+            np.int32(token),
+            objective=objective,
+            free_ends=bool(free_end_velocities),
+            optimizer=optimizer,
+            steps=steps,
+            every=every,
+        )
+        if every and concrete:
+            jax.block_until_ready(history)
+            jax.effects_barrier()
+    finally:
+        if bar is not None:
+            bar.close()
+    if token and concrete:
+        _LISTENERS.pop(token, None)
+    return tuned, history

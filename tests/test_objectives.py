@@ -1,0 +1,313 @@
+"""Objectives of a spline (jaxspline/_objectives.py).
+
+Tolerances: float64 throughout except the float32 robustness test. Exact vs quadrature
+energies agree to 1e-10 relative; gradients pass ``jax.test_util.check_grads`` (order 1, fwd
+and rev, eps = 1e-5, atol = rtol = 1e-5) with respect to points, velocities, knot times and φ
+parameters.
+
+Compile budget: every function is jitted (the objectives are stacked into one vector-valued
+function per manifold). On curved manifolds the programs are large: the covariant
+acceleration is a second-order forward-mode derivative of the whole spline evaluation, and
+``check_grads`` compiles its jvp and vjp too (~1 min per manifold for first-order objectives,
+several minutes with the covariant jerk, on 2 CPU cores). So the default run checks gradients
+of every objective on R^d and on Product(Euclidean) (which takes the generic manifold code
+path: nested jvp, ``project``, ``inner``), and the Sphere(2), SO3 and SE3 checks run with
+``JAXSPLINE_SLOW_TESTS=1``.
+"""
+
+from __future__ import annotations
+
+import doctest
+import os
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from jax.test_util import check_grads
+
+import jaxspline as js
+import jaxspline.manifolds as jm
+
+# --- fixtures ----------------------------------------------------------------------------
+
+
+def _times(rng, n):
+    return np.concatenate([[0.0], np.cumsum(rng.uniform(0.5, 1.5, n - 1))])
+
+
+def _euclidean(seed=0, n=5, d=3, m=2, k=1):
+    rng = np.random.default_rng(seed)
+    derivs = [rng.normal(size=(n, d)) for _ in range(k)]
+    return js.interpolate(_times(rng, n), rng.normal(size=(n, d)), *derivs, m=m)
+
+
+slow = pytest.mark.skipif(
+    not os.environ.get("JAXSPLINE_SLOW_TESTS"),
+    reason="compiles second/third-order manifold gradients (minutes); JAXSPLINE_SLOW_TESTS=1",
+)
+
+
+def _manifold_cases():
+    """pytest params (manifold) for the gradient checks: fast ones, then slow ones."""
+    cases = [
+        pytest.param(js.Euclidean(2), id="R2"),
+        pytest.param(jm.Product(js.Euclidean(2)), id="Product(R2)"),
+        pytest.param(jm.Sphere(2), id="S2", marks=slow),
+    ]
+    for name in ("SO3", "SE3"):
+        cls = getattr(jm, name, None)
+        if cls is not None:
+            cases.append(pytest.param(cls(), id=name, marks=slow))
+    return cases
+
+
+def _on_manifold(man, seed=0, n=4, m=2, scale=0.7):
+    """A spline on ``man`` with random points and tangent velocities (fixed seed)."""
+    k1, k2 = jax.random.split(jax.random.PRNGKey(seed))
+    points = man.random_point(k1, (n,), dtype=jnp.float64)
+    if isinstance(man, jm.Sphere):  # keep neighbours well inside a hemisphere
+        base = jnp.array([0.0, 0.0, 1.0])
+        points = jax.vmap(lambda p: man.geodesic(base, p, 0.4))(points)
+    keys = jax.random.split(k2, n)
+    vel = jax.vmap(lambda kk, p: man.random_tangent(kk, p, scale))(keys, points)
+    times = jnp.asarray(_times(np.random.default_rng(seed), n))
+    return js.interpolate(times, points, vel, m=m, manifold=man)
+
+
+# --- exact vs quadrature in R^d ------------------------------------------------------------
+
+
+@jax.jit
+def _energies_exact(spline):
+    return jnp.stack([js.energy(spline, j) for j in range(5)])
+
+
+@jax.jit
+def _energies_quad(spline):
+    return jnp.stack([js.energy(spline, j, nodes=16) for j in range(5)])
+
+
+@pytest.mark.parametrize("m, k", [(1, 1), (2, 1), (3, 2), (4, 3)])
+def test_exact_energy_matches_quadrature(m, k):
+    """Exact (Gram matrix of the segment polynomial) vs 16-node Gauss-Legendre of the Leibniz
+    derivatives (exact for these degrees): agreement to 1e-10 relative, orders 0..4."""
+    s = _euclidean(seed=m, m=m, k=k)
+    exact, quad = np.asarray(_energies_exact(s)), np.asarray(_energies_quad(s))
+    np.testing.assert_allclose(exact, quad, rtol=1e-10)
+    assert np.all(exact > 0)
+
+
+def test_exact_energy_learnable_smoothing_and_closed_form():
+    """With a learnable φ (degree 2m + 2q + 1 = 11) exact and quadrature agree to 1e-10; and
+    a straight line at unit speed has E_1 = T, E_j = 0 for j >= 2 (to 1e-12)."""
+    s = _euclidean(seed=7, m=3, k=1)
+    s = s.replace(smoothing=js.learnable_smoothing(3, jnp.array([1.0, 0.4, -0.3, 0.2])))
+    np.testing.assert_allclose(_energies_exact(s), _energies_quad(s), rtol=1e-10)
+    t = jnp.array([0.0, 0.5, 2.0, 3.5])
+    line = js.interpolate(t, jnp.stack([t, 2 * t], -1), jnp.tile(jnp.array([1.0, 2.0]), (4, 1)))
+    e = np.asarray(_energies_exact(line))
+    np.testing.assert_allclose(e[1], 5.0 * 3.5, rtol=1e-12)
+    np.testing.assert_allclose(e[2:], 0.0, atol=1e-12)
+
+
+def test_euclidean_scaling_with_time():
+    """Rescaling time by c (t -> c t, v -> v / c) scales E_j by c^{1 - 2j} (1e-10)."""
+    s = _euclidean(seed=3)
+    c = 1.7
+    s2 = s.replace(times=c * s.times, velocities=s.velocities / c)
+    ratio = np.asarray(_energies_exact(s2)) / np.asarray(_energies_exact(s))
+    np.testing.assert_allclose(ratio, c ** (1.0 - 2.0 * np.arange(5)), rtol=1e-10)
+
+
+# --- the covariant path ------------------------------------------------------------------
+
+
+@jax.jit
+def _covariant_energies(spline):
+    return jnp.stack([js.energy(spline, j, nodes=16) for j in (1, 2, 3)])
+
+
+def test_covariant_path_reduces_to_euclidean():
+    """Product(Euclidean(3)) takes the generic manifold path (nested jvp, project, inner):
+    its energies of orders 1..3 equal the exact Euclidean ones to 1e-10."""
+    s = _euclidean(seed=4)
+    man = jm.Product(js.Euclidean(3))
+    sp = js.interpolate(s.times, (s.points,), (s.velocities,), m=2, manifold=man)
+    np.testing.assert_allclose(
+        _covariant_energies(sp), np.asarray(_energies_exact(s))[1:4], rtol=1e-10
+    )
+
+
+@jax.jit
+def _flat_quantities(spline):
+    return jnp.stack([
+        *(js.energy(spline, j) for j in (1, 2, 3)),
+        js.arc_length(spline),
+        js.peak_speed(spline),
+        js.peak_acceleration(spline),
+    ])
+
+
+def test_great_circle_is_covariantly_flat():
+    """A great circle at constant speed ω: E_1 = ω² T, covariant acceleration and covariant
+    jerk vanish (< 1e-20; the projected ambient third derivative would be −ω² ṡ ≠ 0), arc length
+    ω T, peak speed ω (1e-12), peak covariant acceleration < 1e-10."""
+    t = jnp.array([0.0, 0.7, 1.5, 2.0])
+    w = 1.3
+    P = jnp.stack([jnp.cos(w * t), jnp.sin(w * t), 0 * t], -1)
+    V = w * jnp.stack([-jnp.sin(w * t), jnp.cos(w * t), 0 * t], -1)
+    s = js.interpolate(t, P, V, m=2, manifold=jm.Sphere(2))
+    e1, e2, e3, length, vmax, amax = np.asarray(_flat_quantities(s))
+    np.testing.assert_allclose(e1, w * w * 2.0, rtol=1e-12)
+    assert e2 < 1e-20 and e3 < 1e-20
+    np.testing.assert_allclose(length, w * 2.0, rtol=1e-12)
+    np.testing.assert_allclose(vmax, w, rtol=1e-12)
+    assert amax < 1e-10
+
+
+@jax.jit
+def _limits(spline):
+    vmax = js.peak_speed(spline)
+    amax = js.peak_acceleration(spline)
+    return dict(
+        vmax=vmax,
+        amax=amax,
+        soft_v=js.peak_speed(spline, p=16),
+        soft_a=js.peak_acceleration(spline, p=16),
+        pen_v_loose=js.speed_limit_penalty(spline, 2 * vmax),
+        pen_v_tight=js.speed_limit_penalty(spline, 0.5 * vmax),
+        pen_a_loose=js.acceleration_limit_penalty(spline, 2 * amax),
+        pen_a_tight=js.acceleration_limit_penalty(spline, 0.5 * amax),
+        total=js.total_time(spline),
+        named=jnp.stack([js.get_objective(name)(spline) for name in js.OBJECTIVES]),
+        accel=js.get_objective("acceleration")(spline) - js.energy(spline, 2),
+    )
+
+
+def test_peaks_penalties_and_names():
+    """Hard peaks bound the soft p-norm peaks from below (within N^{1/p}); penalties are 0 for
+    generous limits and > 0 for tight ones; names resolve; bad arguments raise ValueError."""
+    s = _euclidean(seed=5, d=2)
+    r = {k: np.asarray(v) for k, v in _limits(s).items()}
+    n_samples = 33 * (s.num_knots - 1)
+    assert r["vmax"] <= r["soft_v"] <= r["vmax"] * n_samples ** (1 / 16) * (1 + 1e-12)
+    assert r["amax"] <= r["soft_a"] <= r["amax"] * n_samples ** (1 / 16) * (1 + 1e-12)
+    assert r["pen_v_loose"] == 0.0 and r["pen_v_tight"] > 0.0
+    assert r["pen_a_loose"] == 0.0 and r["pen_a_tight"] > 0.0
+    assert r["total"] == float(s.times[-1] - s.times[0])
+    assert np.all(np.isfinite(r["named"])) and r["accel"] == 0.0
+    with pytest.raises(ValueError, match="objective"):
+        js.get_objective("curvature")
+    with pytest.raises(ValueError, match="order"):
+        js.energy(s, -1)
+    with pytest.raises(ValueError, match="nodes"):
+        js.energy(s, 2, nodes=0)
+    with pytest.raises(ValueError, match="order"):
+        js.energy(_on_manifold(jm.Sphere(2)), 4)
+    with pytest.raises(ValueError, match="`p`"):
+        js.peak_speed(s, p=1)
+
+
+# --- gradients ---------------------------------------------------------------------------
+
+
+def _objective_vector(spline, vmax, amax):
+    """Every objective; on Product(R^d) (the generic code path, whose order-1 objectives are
+    covered by R^d) only the energies and the acceleration objectives, to save compile time.
+    The covariant jerk (order 3) is left out on curved manifolds: its gradient compiles for
+    many minutes there (third-order forward mode of the whole evaluation, then reverse); its
+    generic code is checked on Product(R^d) and its values on a great circle."""
+    man = spline.manifold
+    flat = isinstance(man, js.Euclidean | jm.Product)
+    values = [js.energy(spline, j) for j in ((1, 2, 3) if flat else (1, 2))]
+    if isinstance(man, js.Euclidean):
+        values += [js.energy(spline, 4), js.energy(spline, 2, nodes=6)]
+    if not isinstance(man, jm.Product):
+        values += [js.arc_length(spline), js.peak_speed(spline, p=8),
+                   js.speed_limit_penalty(spline, vmax)]
+    values += [
+        js.peak_acceleration(spline, p=8),
+        js.acceleration_limit_penalty(spline, amax),
+        js.total_time(spline),
+    ]
+    return jnp.stack(values)
+
+
+def _parameterized(spline):
+    """f(args) -> objective vector, args = points (as tangent offsets δ, p = exp(p0, δ)),
+    velocities (projected to T_p), knot times and φ params."""
+    man = spline.manifold
+    p0 = spline.points
+    vmax = 0.8 * float(js.peak_speed(spline))
+    amax = 0.8 * float(js.peak_acceleration(spline))
+
+    def tangent(p, u):
+        return man.project(p, man.to_ambient(p, u))
+
+    @jax.jit
+    def f(args):
+        points = jax.vmap(lambda p, d: man.exp(p, tangent(p, d)))(p0, args["points"])
+        vel = jax.vmap(tangent)(points, args["velocities"])
+        phi = js.learnable_smoothing(spline.m, args["phi"])
+        s = spline.replace(points=points, velocities=vel, times=args["times"], smoothing=phi)
+        return _objective_vector(s, vmax, amax)
+
+    args = {
+        "points": jax.tree.map(jnp.zeros_like, spline.velocities),
+        "velocities": spline.velocities,
+        "times": spline.times,
+        "phi": jnp.array([1.0, 0.2, -0.1]),
+    }
+    return f, args
+
+
+@pytest.mark.parametrize("man", _manifold_cases())
+def test_gradients(man):
+    """check_grads (order 1, fwd + rev) of every objective w.r.t. points, velocities, knot
+    times and φ parameters, jointly (the fwd check compares each objective's directional
+    derivative separately)."""
+    f, args = _parameterized(_on_manifold(man))
+    values = np.asarray(f(args))
+    assert np.all(np.isfinite(values))
+    assert values[-2] > 0  # the acceleration-limit penalty is active
+    check_grads(f, (args,), order=1, modes=("fwd", "rev"), eps=1e-5, atol=1e-5, rtol=1e-5)
+
+
+def test_batched_objectives_vmap():
+    """A batch of splines (vmap) gives the per-spline energies (1e-12)."""
+    splines = [_euclidean(seed=i, d=2) for i in range(3)]
+    batched = jax.tree.map(lambda *x: jnp.stack(x), *splines)
+    got = jax.vmap(_energies_exact)(batched)
+    want = jnp.stack([_energies_exact(s) for s in splines])
+    np.testing.assert_allclose(got, want, rtol=1e-12)
+
+
+@jax.jit
+def _first_order(spline):
+    return jnp.stack([js.energy(spline, 1), js.arc_length(spline)])
+
+
+def test_float32():
+    """float32 splines: objectives are float32 and finite; R^d exact energies within 1e-4 of
+    float64; on Sphere(2) a great circle at speed ω gives E_1 = ω² T and L = ω T to 1e-5."""
+    s64 = _euclidean(seed=6, d=2)
+    s32 = jax.tree.map(lambda x: jnp.asarray(x, jnp.float32), s64)
+    e32, e64 = _energies_exact(s32), _energies_exact(s64)
+    assert e32.dtype == jnp.float32
+    np.testing.assert_allclose(e32, e64, rtol=1e-4)
+    t = jnp.array([0.0, 0.7, 1.5, 2.0], jnp.float32)
+    w = 1.3
+    P = jnp.stack([jnp.cos(w * t), jnp.sin(w * t), 0 * t], -1)
+    V = w * jnp.stack([-jnp.sin(w * t), jnp.cos(w * t), 0 * t], -1)
+    sph = js.interpolate(t, P, V, m=2, manifold=jm.Sphere(2))
+    c32 = _first_order(sph)
+    assert c32.dtype == jnp.float32
+    np.testing.assert_allclose(c32, [w * w * 2.0, w * 2.0], rtol=1e-5)
+
+
+def test_docstring_examples():
+    import jaxspline._objectives as mod
+
+    result = doctest.testmod(mod, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    assert result.failed == 0 and result.attempted > 0

@@ -1,0 +1,218 @@
+"""Tuning velocities, knot times and φ (jaxspline/_tune.py).
+
+Fixed-seed problems, float64 unless stated. Convergence means ``history.converged``: the
+gradient norm fell to <= 1e-9 × its initial value (the default ``rtol``). Interpolation
+conditions hold to 1e-12 (points) and 1e-10 (velocities). Each distinct configuration compiles
+one tuning loop, so the tests share a few configurations.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+import pytest
+
+import jaxspline as js
+import jaxspline.manifolds as jm
+
+N = 6
+
+
+def _problem(seed, m=2, n=N, d=2, dtype=np.float64):
+    rng = np.random.default_rng(seed)
+    times = np.concatenate([[0.0], np.cumsum(rng.uniform(0.5, 1.5, n - 1))])
+    points = rng.normal(size=(n, d))
+    velocities = rng.normal(size=(n, d))
+    cast = lambda x: jnp.asarray(x, dtype)  # noqa: E731
+    return js.interpolate(cast(times), cast(points), cast(velocities), m=m)
+
+
+def _stack(splines):
+    return jax.tree.map(lambda *x: jnp.stack(x), *splines)
+
+
+def _unstack(batched, i):
+    return jax.tree.map(lambda x: x[i], batched)
+
+
+def _natural_cubic_energy(times, points):
+    """∫‖s''‖² of scipy's natural cubic spline (2-point Gauss per segment: exact)."""
+    from scipy.interpolate import CubicSpline
+
+    cs = CubicSpline(times, points, bc_type="natural")
+    x, w = np.polynomial.legendre.leggauss(2)
+    total = 0.0
+    for a, b in zip(times[:-1], times[1:], strict=True):
+        t = a + (b - a) * (x + 1) / 2
+        total += (b - a) / 2 * np.sum(w[:, None] * cs(t, 2) ** 2)
+    return total
+
+
+# --- shared configurations -----------------------------------------------------------------
+
+
+def _tune_all_velocities(s):
+    return js.tune(s, "acceleration", free="velocities", steps=60, free_end_velocities=True)
+
+
+def _tune_velocities_times(s):
+    return js.tune(s, "acceleration", free=("velocities", "times"), steps=80)
+
+
+_batched_all_velocities = jax.jit(jax.vmap(_tune_all_velocities))
+_batched_velocities_times = jax.jit(jax.vmap(_tune_velocities_times))
+
+
+# --- tests ---------------------------------------------------------------------------------
+
+
+def test_natural_cubic_lower_bound(capsys):
+    """R^2, m = 2, points and times fixed, all velocities free (ends included): the tuned
+    acceleration energy converges and is never below the natural cubic spline's (the minimiser
+    of ∫‖s''‖² over C² interpolants), to 1e-10 relative. Reports the ratios (about 1.9)."""
+    seeds = range(4)
+    batched = _stack([_problem(seed) for seed in seeds])
+    tuned, hist = _batched_all_velocities(batched)
+    assert bool(jnp.all(hist.converged))
+    assert bool(jnp.all(hist.grad_norm[:, -1] <= 1e-9 * hist.grad_norm[:, 0]))
+    assert bool(jnp.all(hist.loss[:, -1] < hist.loss[:, 0]))
+    ratios = []
+    for i in seeds:
+        s = _unstack(tuned, i)
+        bound = _natural_cubic_energy(np.asarray(s.times), np.asarray(s.points))
+        energy = float(js.energy(s, 2))
+        np.testing.assert_allclose(energy, float(hist.loss[i, -1]), rtol=1e-12)
+        ratios.append(energy / bound)
+    assert min(ratios) >= 1.0 - 1e-10
+    with capsys.disabled():
+        print(f"\n  tuned / natural-cubic acceleration energy (m=2): {np.round(ratios, 4)}")
+
+
+def test_tuned_curve_interpolates_and_times_stay_ordered():
+    """Velocities + knot times: the loss decreases and converges; the curve passes through
+    every point at the tuned knot times (1e-12) with the tuned velocities (1e-10); the end
+    velocities and the end times are unchanged bitwise; the times stay strictly increasing."""
+    s = _problem(10)
+    tuned, hist = _tune_velocities_times(s)
+    assert bool(hist.converged) and float(hist.loss[-1]) < 0.5 * float(hist.loss[0])
+    assert np.all(np.diff(np.asarray(hist.loss)) <= 1e-9 * float(hist.loss[0]))
+    t = np.asarray(tuned.times)
+    assert t[0] == float(s.times[0]) and t[-1] == float(s.times[-1])
+    assert np.all(np.diff(t) > 0) and not np.allclose(t, s.times)
+    np.testing.assert_allclose(tuned(tuned.times), s.points, atol=1e-12)
+    np.testing.assert_allclose(tuned.derivative(tuned.times, 1), tuned.velocities, atol=1e-10)
+    ends = np.array([0, -1])
+    np.testing.assert_array_equal(tuned.velocities[ends], s.velocities[ends])
+    np.testing.assert_array_equal(tuned.points, s.points)
+
+
+def test_vmap_equals_individual_runs():
+    """Three problems tuned in one vmapped call equal the three single runs (1e-9)."""
+    problems = [_problem(seed) for seed in (20, 21, 22)]
+    tuned_b, hist_b = _batched_velocities_times(_stack(problems))
+    for i, s in enumerate(problems):
+        tuned, hist = _tune_velocities_times(s)
+        np.testing.assert_allclose(tuned_b.times[i], tuned.times, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(tuned_b.velocities[i], tuned.velocities, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(hist_b.loss[i], hist.loss, rtol=1e-9)
+        assert int(hist_b.num_steps[i]) == int(hist.num_steps)
+
+
+def test_smoothing_jointly_with_velocities_and_times():
+    """φ_m is converted to the learnable family (params [1, 0, 0] first, the same φ), then tuned
+    with velocities and times: the loss at step 0 equals the φ_m energy (1e-12), decreases
+    below the velocities + times optimum, and the tuned φ keeps φ(0)=0, φ(1)=1, φ' >= 0."""
+    s = _problem(10)
+    tuned, hist = js.tune(s, "acceleration", free=("velocities", "times", "smoothing"),
+                          steps=100)
+    _, hist_vt = _tune_velocities_times(s)
+    np.testing.assert_allclose(hist.loss[0], js.energy(s, 2), rtol=1e-12)
+    assert float(hist.loss[-1]) < float(hist_vt.loss[-1])
+    phi = tuned.smoothing
+    assert phi.params is not None and phi.params.shape == (3,)
+    tau = jnp.linspace(0.0, 1.0, 201)
+    np.testing.assert_allclose(phi(jnp.array([0.0, 1.0])), [0.0, 1.0], atol=1e-12)
+    assert float(jnp.min(phi(tau, order=1))) >= -1e-12
+    np.testing.assert_allclose(tuned(tuned.times), s.points, atol=1e-12)
+
+
+_NORTH = jnp.array([0.0, 0.0, 1.0])
+
+
+def _pull_midpoints_north(spline):
+    """A callable objective: Σ_i ‖s(mid_i) − north‖² over the segment midpoints plus
+    0.1 Σ_i ‖v_i‖² (cheap to compile on a sphere: no time derivatives)."""
+    mid = 0.5 * (spline.times[1:] + spline.times[:-1])
+    return jnp.sum((spline(mid) - _NORTH) ** 2) + 0.1 * jnp.sum(spline.velocities**2)
+
+
+def test_sphere_velocities_stay_tangent():
+    """Sphere(2), interior velocities free, a callable objective: converges, the tuned
+    velocities are tangent (|⟨p, v⟩| < 1e-12), the curve interpolates the points (1e-12) and
+    the end velocities are unchanged."""
+    man = jm.Sphere(2)
+    k1, k2 = jax.random.split(jax.random.PRNGKey(3))
+    base = jnp.array([0.0, 0.0, 1.0])
+    points = jax.vmap(lambda p: man.geodesic(base, p, 0.4))(man.random_point(k1, (5,)))
+    vel = jax.vmap(lambda k, p: man.random_tangent(k, p, 0.7))(jax.random.split(k2, 5), points)
+    s = js.interpolate(jnp.arange(5.0), points, vel, m=2, manifold=man)
+    tuned, hist = js.tune(s, _pull_midpoints_north, free="velocities", steps=40)
+    assert bool(hist.converged) and float(hist.loss[-1]) < 0.9 * float(hist.loss[0])
+    assert float(jnp.max(jnp.abs(jnp.sum(tuned.velocities * tuned.points, -1)))) < 1e-12
+    np.testing.assert_allclose(tuned(tuned.times), points, atol=1e-12)
+    ends = np.array([0, -1])
+    np.testing.assert_array_equal(tuned.velocities[ends], s.velocities[ends])
+
+
+def test_optax_optimizer_and_callbacks():
+    """An optax optimizer (adam) decreases the loss; callbacks fire every `every` steps plus
+    once at the end, on both the optax and the default L-BFGS paths (float32 for the latter:
+    it returns float32 and reduces the gradient norm by 1e-5 within 20 steps)."""
+    calls = []
+
+    def callback(step, loss, grad_norm):
+        calls.append((step, float(loss), float(grad_norm)))
+
+    s = _problem(30)
+    _, hist = js.tune(s, "acceleration", free="velocities", optimizer=optax.adam(0.05),
+                      steps=20, callback=callback, every=5)
+    assert float(hist.loss[-1]) < float(hist.loss[0])
+    assert [c[0] for c in calls] == [0, 5, 10, 15, 20]
+    np.testing.assert_allclose(calls[0][1], hist.loss[0], rtol=1e-12)
+
+    calls.clear()
+    s32 = _problem(30, dtype=np.float32)
+    tuned, hist = js.tune(s32, "acceleration", free="velocities", steps=20, callback=callback,
+                          every=5)
+    assert tuned.velocities.dtype == jnp.float32 and hist.loss.dtype == jnp.float32
+    assert float(hist.loss[-1]) < 0.7 * float(hist.loss[0])
+    assert float(hist.grad_norm[-1]) <= 1e-5 * float(hist.grad_norm[0])
+    steps = [c[0] for c in calls]
+    assert steps[0] == 0 and steps[-1] == 20 and all(k % 5 == 0 for k in steps[:-1])
+
+
+def test_bad_arguments():
+    s = _problem(0)
+    with pytest.raises(ValueError, match="free"):
+        js.tune(s, "acceleration", free="points")
+    with pytest.raises(ValueError, match="steps"):
+        js.tune(s, "acceleration", steps=-1)
+    with pytest.raises(ValueError, match="objective"):
+        js.tune(s, "curvature")
+    fixed = s.replace(smoothing=js.Smoothing(2, np.array([0, 0, 0, 3.0, -2.0, 0.0])))
+    with pytest.raises(ValueError, match="smoothing"):
+        js.tune(fixed, "acceleration", free="smoothing")
+    bare = js.interpolate(s.times, s.points, m=2)
+    with pytest.raises(ValueError, match="velocities"):
+        js.tune(bare, "acceleration", free="velocities")
+
+
+def test_docstring_examples():
+    import doctest
+
+    import jaxspline._tune as mod
+
+    result = doctest.testmod(mod, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    assert result.failed == 0 and result.attempted > 0
