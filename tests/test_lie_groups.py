@@ -654,7 +654,7 @@ LOGM_TOL = {  # (float64, float32) max-entry error vs scipy.linalg.logm
 def test_log_orthogonal_against_scipy_logm():
     rng = np.random.default_rng(14)
     f = jax.jit(jax.vmap(log_orthogonal))
-    for d in (2, 3, 5, 8):  # all of d = 2..8 in `python tests/test_lie_groups.py`
+    for d in range(2, 9):  # 20 rotations per cell: `python tests/test_lie_groups.py`
         cases = [_logm_cases(d, delta, rng) for delta in LOGM_TOL]
         rs = np.concatenate([c[0] for c in cases])
         for dtype, col in ((jnp.float64, 0), (jnp.float32, 1)):

@@ -105,10 +105,24 @@ def log_orthogonal(r: Array, *, return_margin: bool = False):
 
     Only matrix products and inverses: jitted (nested under an outer jit it is inlined),
     vmap-able, differentiable in forward and reverse mode, and runs on CPU and GPU (fixed
-    iteration counts; no data-dependent loops). Accuracy
-    (vs ``scipy.linalg.logm``, d = 2..8, max entry error): ~1e-14 (float64) / ~3e-6
-    (float32) for generic rotations; near angle π it degrades like eps/(π − θ), e.g.
-    ~2e-12 / ~7e-5 at θ = π − 1e-3 (tests/test_lie_groups.py).
+    iteration counts; no data-dependent loops).
+
+    Accuracy: max entry error vs ``scipy.linalg.logm`` over d = 2..8, 20 random rotations
+    per d (``python tests/test_lie_groups.py``). Near angle π it grows like eps/(π − θ):
+    the principal log of a matrix that is a rotation only up to rounding is that
+    ill-conditioned near an eigenvalue −1 (the square root of I + R amplifies the
+    non-orthogonal part of the rounding error by 1/σ_min(I + R)):
+
+    ======================  =========  =========
+    largest angle θ         float64    float32
+    ======================  =========  =========
+    generic (< π − 0.05)    3e-14      4e-6
+    π − 1e-2                3e-13      1.4e-5
+    π − 1e-3                3e-12      1e-4
+    π − 1e-6                2e-9       6e-2
+    ======================  =========  =========
+
+    (SO(2) and SO(3) use closed forms instead, accurate to a few ulps up to π.)
 
     Angle π (an eigenvalue −1) makes the principal log non-unique and ill-conditioned. The
     iteration is regularized by eps·G (G a fixed skew matrix with nonzero entries) added to
@@ -128,6 +142,7 @@ def log_orthogonal(r: Array, *, return_margin: bool = False):
     Returns:
       The (d, d) skew matrix log r, or ``(log r, margin)``.
     """
+    r = jnp.asarray(r, dtype=jnp.result_type(r, float))
     d = r.shape[-1]
     if r.ndim != 2 or r.shape[0] != d or d < 2:
         raise ValueError(f"log_orthogonal: `r` must be a (d, d) matrix with d >= 2; got {r.shape}")
