@@ -54,14 +54,20 @@ class TuneHistory(NamedTuple):
       grad_norm: ``(steps + 1,)``: the global L2 norm of the gradient w.r.t. the free
         parameters, at the same iterates.
       num_steps: ``()`` int: the number of steps that updated the parameters (the loop
-        freezes once converged, so later entries of ``loss`` repeat the final value).
-      converged: ``()`` bool: the gradient-norm criterion was met.
+        stops early once converged; later entries of ``loss`` repeat the final value).
+      converged: ``()`` bool: ``status`` is 1, or 2 with the last step's decrease of the
+        objective below ``ftol`` (1 + |f|) (no further decrease is possible in floating point:
+        scipy's L-BFGS-B reports this as convergence too).
+      status: ``()`` int: why the loop stopped: 0 ``steps`` reached, 1 gradient tolerance
+        met, 2 the line search found no decrease (default optimizer only), 3 a non-finite
+        objective or gradient (the last finite iterate is returned).
     """
 
     loss: Any
     grad_norm: Any
     num_steps: Any
     converged: Any
+    status: Any
 
 
 # --- parameterization ----------------------------------------------------------------------
@@ -201,7 +207,16 @@ def _all_finite(tree):
     return jnp.all(jnp.stack(leaves)) if leaves else jnp.ones((), bool)
 
 
-def _lbfgs_loop(loss, params0, steps, rtol, atol, report, settings: _LBFGS):
+def _threshold(rtol, atol, f0, g0norm, x0):
+    """Gradient tolerance atol + rtol · max(‖∇f(x₀)‖, (1 + |f(x₀)|) / (1 + ‖x₀‖)): relative to
+    the initial gradient, but with a floor on the natural gradient scale |f|/‖x‖ so that an
+    initial point that is already optimal counts as converged."""
+    xnorm = optax.tree_utils.tree_norm(x0)
+    scale = jnp.maximum(g0norm, (1.0 + jnp.abs(f0)) / (1.0 + xnorm))
+    return atol + rtol * scale
+
+
+def _lbfgs_loop(loss, params0, steps, rtol, atol, ftol, report, settings: _LBFGS):
     """L-BFGS (optax.scale_by_lbfgs directions) with a weak-Wolfe line search by bisection and
     expansion, written as ONE ``lax.while_loop`` whose body evaluates ``value_and_grad(loss)``
     exactly once (the initial point and every line-search trial share that call site).
@@ -236,14 +251,15 @@ def _lbfgs_loop(loss, params0, steps, rtol, atol, report, settings: _LBFGS):
         alpha=jnp.zeros((), pdt), lo=jnp.zeros((), pdt), hi=jnp.asarray(jnp.inf, pdt),
         ls=jnp.zeros((), jnp.int32), k=jnp.zeros((), jnp.int32),
         started=jnp.zeros((), bool), done=jnp.asarray(steps == 0),
-        converged=jnp.zeros((), bool), threshold=jnp.zeros((), fdt),
+        status=jnp.zeros((), jnp.int32), df=inf, threshold=jnp.zeros((), fdt),
         loss=nan_hist, gnorm=nan_hist,
     )
     if steps == 0:
         f, g = vg(params0)
         gn = norm(g)
+        ok = gn <= _threshold(rtol, atol, f, gn, params0)
         carry0.update(f=f, g=g, loss=nan_hist.at[0].set(f), gnorm=nan_hist.at[0].set(gn),
-                      converged=gn <= atol + rtol * gn)
+                      status=jnp.where(ok, 1, 0).astype(jnp.int32), converged=ok)
         return carry0
 
     def body(c):
@@ -266,13 +282,13 @@ def _lbfgs_loop(loss, params0, steps, rtol, atol, report, settings: _LBFGS):
         too_short = started & armijo & ~curvature
         ls = c["ls"] + 1
         failed = started & ~accept & (ls >= settings.max_linesearch_steps)
-        failed = failed | (~started & ~finite)
 
         # The new iterate (used where `take`).
         gnorm = norm(gt)
-        threshold = jnp.where(started, c["threshold"], atol + rtol * gnorm)
+        threshold = jnp.where(started, c["threshold"], _threshold(rtol, atol, ft, gnorm, xt))
         k = jnp.where(started, c["k"] + 1, 0)
-        converged = gnorm <= threshold
+        converged = finite & (gnorm <= threshold)
+        status = jnp.where(converged, 1, jnp.where(finite, 0, 3)).astype(jnp.int32)
         u, lb = direction.update(gt, c["lb"], xt)
         d = jax.tree.map(jnp.negative, u)
         gd = vdot(gt, d)
@@ -284,20 +300,23 @@ def _lbfgs_loop(loss, params0, steps, rtol, atol, report, settings: _LBFGS):
             x=xt, f=ft, g=gt, d=d, gd=gd, lb=lb, alpha=one, lo=jnp.zeros((), pdt),
             hi=jnp.asarray(jnp.inf, pdt), ls=jnp.zeros((), jnp.int32), k=k,
             started=jnp.ones((), bool), done=converged | (k >= steps) | ~finite,
-            converged=converged, threshold=threshold,
+            status=status, df=jnp.where(started, c["f"] - ft, inf), threshold=threshold,
             loss=c["loss"].at[k].set(ft), gnorm=c["gnorm"].at[k].set(gnorm),
         )
         # A rejected trial: shrink or expand the step.
         lo = jnp.where(too_short, c["alpha"], c["lo"])
         hi = jnp.where(too_long, c["alpha"], c["hi"])
         alpha = jnp.where(jnp.isinf(hi), 2.0 * c["alpha"], 0.5 * (lo + hi))
-        old = dict(c, alpha=alpha, lo=lo, hi=hi, ls=ls, done=failed)
+        old = dict(c, alpha=alpha, lo=lo, hi=hi, ls=ls, done=failed,
+                   status=jnp.where(failed, 2, c["status"]).astype(jnp.int32))
         out = jax.tree.map(lambda a, b: jnp.where(take, a, b), new, old)
         if report is not None:
             report(take & (k % report.every == 0), k, ft, gnorm)
         return out
 
     c = jax.lax.while_loop(lambda c: ~c["done"], body, carry0)
+    stalled = (c["status"] == 2) & (c["df"] <= ftol * (1.0 + jnp.abs(c["f"])))
+    c["converged"] = (c["status"] == 1) | stalled
     # Steps after an early stop repeat the final values.
     idx = jnp.arange(steps + 1)
     c["loss"] = jnp.where(idx > c["k"], c["f"], c["loss"])
@@ -316,7 +335,8 @@ def _optax_loop(loss, params0, steps, rtol, atol, report, optimizer):
         f, g = vg(c["x"])
         gnorm = norm(g)
         finite = jnp.isfinite(f) & _all_finite(g)
-        threshold = jnp.where(i == 0, atol + rtol * gnorm, c["threshold"])
+        threshold = jnp.where(i == 0, _threshold(rtol, atol, f, gnorm, c["x"]),
+                              c["threshold"])
         converged = finite & (gnorm <= threshold)
         stop = c["done"] | converged | ~finite
         # A non-finite iterate: go back to the previous one.
@@ -328,28 +348,33 @@ def _optax_loop(loss, params0, steps, rtol, atol, report, optimizer):
         if report is not None:
             report(~c["done"] & (i % report.every == 0), i, f, gnorm)
         k = c["k"] + jnp.where(stop, 0, 1)
+        status = jnp.where(c["done"], c["status"], jnp.where(converged, 1, jnp.where(
+            finite, 0, 3))).astype(jnp.int32)
         new = dict(x=x_new, prev=x, state=state, done=stop, k=k, threshold=threshold,
-                   converged=c["converged"] | converged)
+                   status=status)
         return new, (f, gnorm)
 
     carry0 = dict(x=params0, prev=params0, state=opt.init(params0), done=jnp.zeros((), bool),
                   k=jnp.zeros((), jnp.int32), threshold=jnp.zeros((), rtol.dtype),
-                  converged=jnp.zeros((), bool))
+                  status=jnp.zeros((), jnp.int32))
     c, (fs, gs) = jax.lax.scan(body, carry0, jnp.arange(steps))
     f, g = vg(c["x"])
     gnorm = norm(g)
     finite = jnp.isfinite(f) & _all_finite(g)
     x = _tree_where(finite, c["x"], c["prev"])
     if steps == 0:
-        c["threshold"] = atol + rtol * gnorm
+        c["threshold"] = _threshold(rtol, atol, f, gnorm, params0)
     last_f = fs[-1] if steps else f
     last_g = gs[-1] if steps else gnorm
-    return dict(
+    out = dict(
         x=x, k=c["k"],
-        converged=c["converged"] | (finite & (gnorm <= c["threshold"])),
+        status=jnp.where((c["status"] == 0) & finite & (gnorm <= c["threshold"]), 1,
+                         jnp.where(finite, c["status"], 3)).astype(jnp.int32),
         loss=jnp.concatenate([fs, jnp.where(finite, f, last_f)[None]]),
         gnorm=jnp.concatenate([gs, jnp.where(finite, gnorm, last_g)[None]]),
     )
+    out["converged"] = out["status"] == 1
+    return out
 
 
 class _Reporter(NamedTuple):
@@ -375,20 +400,22 @@ def _report_if(flag, token, step, loss, grad_norm):
 @functools.partial(
     jax.jit, static_argnames=("objective", "free_ends", "optimizer", "steps", "every")
 )
-def _run(params0, base, rtol, atol, token, *, objective, free_ends, optimizer, steps, every):
+def _run(params0, base, rtol, atol, ftol, token, *, objective, free_ends, optimizer, steps,
+         every):
     def loss(params):
         return objective(_merge(params, base, free_ends))
 
     report = _Reporter(token, every) if every else None
     if optimizer is None or isinstance(optimizer, _LBFGS):
         settings = optimizer if optimizer is not None else _LBFGS()
-        c = _lbfgs_loop(loss, params0, steps, rtol, atol, report, settings)
+        c = _lbfgs_loop(loss, params0, steps, rtol, atol, ftol, report, settings)
     else:
         c = _optax_loop(loss, params0, steps, rtol, atol, report, optimizer)
     if report is not None:
         report(jnp.ones((), bool), jnp.asarray(steps), c["loss"][-1], c["gnorm"][-1])
     history = TuneHistory(
-        loss=c["loss"], grad_norm=c["gnorm"], num_steps=c["k"], converged=c["converged"]
+        loss=c["loss"], grad_norm=c["gnorm"], num_steps=c["k"], converged=c["converged"],
+        status=c["status"],
     )
     return _merge(c["x"], base, free_ends), history
 
@@ -402,6 +429,7 @@ def tune(
     *,
     rtol: float = 1e-9,
     atol: float = 0.0,
+    ftol: float | None = None,
     free_end_velocities: bool = False,
     smoothing_degree: int = 2,
     callback=None,
@@ -424,8 +452,12 @@ def tune(
         ``value=, grad=, value_fn=`` too, so ``optax.lbfgs()`` (zoom line search) works, at
         about three times the compile time.
       steps: the number of optimizer steps (static; the loop is a ``lax.scan`` of this length).
-      rtol, atol: convergence: the loop freezes once ‖∇‖ <= atol + rtol·‖∇₀‖ (global L2 norm of
-        the gradient w.r.t. the free parameters; ∇₀ at the initial spline).
+      rtol, atol: convergence: the loop stops once
+        ‖∇f‖ <= atol + rtol · max(‖∇f(x₀)‖, (1 + |f(x₀)|) / (1 + ‖x₀‖)) (global L2 norms over
+        the free parameters x; x₀ the initial ones), so an already optimal start converges.
+      ftol: with the default optimizer, a line search that finds no decrease counts as
+        converged when the last accepted step decreased f by <= ftol (1 + |f|); default
+        √eps of the dtype (1.5e-8 in float64, 3.5e-4 in float32).
       free_end_velocities: also free the velocities at the first and last knots.
       smoothing_degree: degree q of g when φ_m is converted to the learnable family
         (``q + 1`` parameters; φ then has degree 2m + 2q + 1).
@@ -493,6 +525,7 @@ def tune(
             base,
             jnp.asarray(rtol, dtype),
             jnp.asarray(atol, dtype),
+            jnp.asarray(np.sqrt(np.finfo(dtype).eps) if ftol is None else ftol, dtype),
             np.int32(token),
             objective=objective,
             free_ends=bool(free_end_velocities),

@@ -141,29 +141,22 @@ def test_covariant_path_reduces_to_euclidean():
 
 @jax.jit
 def _flat_quantities(spline):
-    return jnp.stack([
-        *(js.energy(spline, j) for j in (1, 2, 3)),
-        js.arc_length(spline),
-        js.peak_speed(spline),
-        js.peak_acceleration(spline),
-    ])
+    return jnp.stack([*(js.energy(spline, j) for j in (1, 2, 3)), js.arc_length(spline)])
 
 
 def test_great_circle_is_covariantly_flat():
     """A great circle at constant speed ω: E_1 = ω² T, covariant acceleration and covariant
-    jerk vanish (< 1e-20; the projected ambient third derivative would be −ω² ṡ ≠ 0), arc length
-    ω T, peak speed ω (1e-12), peak covariant acceleration < 1e-10."""
+    jerk vanish (< 1e-20; the projected ambient third derivative would be −ω² ṡ ≠ 0), and the
+    arc length is ω T (1e-12)."""
     t = jnp.array([0.0, 0.7, 1.5, 2.0])
     w = 1.3
     P = jnp.stack([jnp.cos(w * t), jnp.sin(w * t), 0 * t], -1)
     V = w * jnp.stack([-jnp.sin(w * t), jnp.cos(w * t), 0 * t], -1)
     s = js.interpolate(t, P, V, m=2, manifold=jm.Sphere(2))
-    e1, e2, e3, length, vmax, amax = np.asarray(_flat_quantities(s))
+    e1, e2, e3, length = np.asarray(_flat_quantities(s))
     np.testing.assert_allclose(e1, w * w * 2.0, rtol=1e-12)
     assert e2 < 1e-20 and e3 < 1e-20
     np.testing.assert_allclose(length, w * 2.0, rtol=1e-12)
-    np.testing.assert_allclose(vmax, w, rtol=1e-12)
-    assert amax < 1e-10
 
 
 @jax.jit

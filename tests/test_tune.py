@@ -70,14 +70,27 @@ _batched_velocities_times = jax.jit(jax.vmap(_tune_velocities_times))
 
 def test_natural_cubic_lower_bound(capsys):
     """R^2, m = 2, points and times fixed, all velocities free (ends included): the tuned
-    acceleration energy converges and is never below the natural cubic spline's (the minimiser
-    of ∫‖s''‖² over C² interpolants), to 1e-10 relative. Reports the ratios (about 1.9)."""
+    acceleration energy converges (status 1: the gradient tolerance) and is never below
+    the natural cubic spline's (the minimiser of ∫‖s''‖² over C² interpolants), to 1e-10
+    relative. Reports the ratios (about 1.8 to 2.4).
+
+    A fifth problem starts from the three-point derivative estimates (``np.gradient``, chord
+    slopes at the ends), which for m = 2 (only) are exactly the minimiser (measured gradient
+    ~1e-13): it stops at step 0 with status 1 (the scaled-gradient floor of the tolerance)."""
     seeds = range(4)
-    batched = _stack([_problem(seed) for seed in seeds])
-    tuned, hist = _batched_all_velocities(batched)
-    assert bool(jnp.all(hist.converged))
-    assert bool(jnp.all(hist.grad_norm[:, -1] <= 1e-9 * hist.grad_norm[:, 0]))
-    assert bool(jnp.all(hist.loss[:, -1] < hist.loss[:, 0]))
+    problems = [_problem(seed) for seed in seeds]
+    p = problems[0]
+    problems.append(p.replace(velocities=jnp.asarray(
+        np.gradient(np.asarray(p.points), np.asarray(p.times), axis=0))))
+    tuned, hist = _batched_all_velocities(_stack(problems))
+    assert bool(jnp.all(hist.converged)) and bool(jnp.all(hist.status == 1))
+    # The documented tolerance: 1e-9 max(‖∇₀‖, (1 + |f₀|) / (1 + ‖x₀‖)), x = all velocities.
+    x0 = np.array([np.linalg.norm(np.asarray(s.velocities)) for s in problems])
+    scale = np.maximum(hist.grad_norm[:, 0], (1 + np.abs(hist.loss[:, 0])) / (1 + x0))
+    assert np.all(np.asarray(hist.grad_norm[:, -1]) <= 1e-9 * scale)
+    assert bool(jnp.all(hist.loss[:4, -1] < hist.loss[:4, 0]))
+    assert int(hist.num_steps[4]) == 0
+    np.testing.assert_allclose(hist.loss[4, -1], hist.loss[0, -1], rtol=1e-12)
     ratios = []
     for i in seeds:
         s = _unstack(tuned, i)
@@ -96,7 +109,8 @@ def test_tuned_curve_interpolates_and_times_stay_ordered():
     velocities and the end times are unchanged bitwise; the times stay strictly increasing."""
     s = _problem(10)
     tuned, hist = _tune_velocities_times(s)
-    assert bool(hist.converged) and float(hist.loss[-1]) < 0.5 * float(hist.loss[0])
+    assert bool(hist.converged) and int(hist.status) in (1, 2)
+    assert float(hist.loss[-1]) < 0.5 * float(hist.loss[0])
     assert np.all(np.diff(np.asarray(hist.loss)) <= 1e-9 * float(hist.loss[0]))
     t = np.asarray(tuned.times)
     assert t[0] == float(s.times[0]) and t[-1] == float(s.times[-1])
