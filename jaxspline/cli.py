@@ -1,44 +1,418 @@
-"""The ``jaxspline`` command."""
+"""The ``jaxspline`` command.
+
+Sub-commands::
+
+    jaxspline demo [--out DIR] [--no-plots]
+        Reproduce Figs. 1-3 of the paper as PNG files, run a short tuning example and print
+        a summary of boundary-condition and on-manifold errors against stated tolerances.
+        Exit status 1 if an error exceeds its tolerance.
+
+    jaxspline sample FRAMES --num N [--m M] [--derivatives K] --out OUT [--plot FILE.png]
+        Sample the spline through the frames in FRAMES at N uniformly spaced times in
+        [t_0, t_{n-1}] and write the times, points and (K >= 1) derivatives to OUT.
+
+    jaxspline tune FRAMES [--objective acceleration] [--free velocities,times] [--steps S]
+                   --out OUT [--plot FILE.png]
+        Tune the interior velocities and/or knot times to minimise an objective (the points
+        stay interpolated) and write the tuned frames to OUT.
+
+FRAMES is a JSON, CSV or NPZ file of times, points and velocities (and higher derivatives in
+R^d) that names its manifold; OUT is CSV, NPZ or JSON in the same schema (see
+:mod:`jaxspline._io`), so every output is a valid FRAMES input. Bad input gives one line,
+``jaxspline: error: FILE: row R: problem``, and exit status 2; outputs are written atomically.
+Computations run in float64 (the command enables ``jax_enable_x64``).
+"""
 
 from __future__ import annotations
 
 import argparse
 import sys
+import time
 
 __all__ = ["main"]
 
+#: Samples evaluated per compiled call; longer runs are chunked and report progress.
+CHUNK = 1 << 16
 
-def _demo(args) -> int:
-    import jax
+_EPILOG = """\
+FRAMES schemas (rows are frames; points and tangents flat, row-major):
+  JSON  {"manifold": "so3", "times": [...], "points": [...], "velocities": [...]}
+        optional "accelerations", "derivatives_3", ..., "m", "convention"
+  CSV   header t,p0,...,v0,...[,a0,...,d3_0,...]; '# manifold: sphere2' comment line
+  NPZ   arrays times, points, velocities[, accelerations, ...] and a string 'manifold'
+manifolds: r<d> (or euclidean), so3, so3-quat, so<d>, se3, sphere<d>, products like so3xr3
+"""
 
-    jax.config.update("jax_enable_x64", True)
-    import jax.numpy as jnp
 
-    from . import interpolate
+class _UsageError(Exception):
+    """A bad command-line value (reported like a bad file, exit status 2)."""
 
-    times = jnp.array([0.0, 1.0, 2.5, 3.0])
-    points = jnp.array([[0.0, 0.0], [1.0, 2.0], [3.0, 1.0], [4.0, 3.0]])
-    velocities = jnp.array([[1.0, 3.0], [2.0, 0.0], [0.0, -2.0], [1.0, 1.0]])
-    spline = interpolate(times, points, velocities, m=2)
-    err_p = float(jnp.max(jnp.abs(spline(times) - points)))
-    err_v = float(jnp.max(jnp.abs(spline.derivative(times, 1) - velocities)))
-    err_a = float(jnp.max(jnp.abs(spline.derivative(times, 2))))
-    print("jaxspline demo: C^2 two-step spline in R^2 through 4 frames (Section 3, Fig. 1)")
-    print(f"  max |s(t_i) - p_i|       = {err_p:.2e}")
-    print(f"  max |s'(t_i) - v_i|      = {err_v:.2e}")
-    print(f"  max |s''(t_i)| (m=2 -> 0) = {err_a:.2e}")
-    return 0 if max(err_p, err_v, err_a) < 1e-12 else 1
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="jaxspline",
+        description="Two-step splines on R^d, Lie groups and spheres "
+        "(Jakubiak, Silva Leite & Rodrigues 2006).",
+        epilog=_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    demo = sub.add_parser("demo", help="reproduce Figs. 1-3 and print a summary of errors")
+    demo.add_argument("--out", default="out", help="directory for the PNG files (default: out)")
+    demo.add_argument("--no-plots", action="store_true", help="skip the figures (no matplotlib)")
+
+    def frames_args(p):
+        p.add_argument("frames", metavar="FRAMES", help="input frames (.json, .csv or .npz)")
+        p.add_argument("--out", required=True, metavar="OUT", help="output (.csv, .npz or .json)")
+        p.add_argument(
+            "--m",
+            type=int,
+            default=None,
+            help="smoothness order (default: the file's 'm', else max(2, k))",
+        )
+        p.add_argument(
+            "--manifold", default=None, help="manifold name, overriding the one in the file"
+        )
+        p.add_argument(
+            "--tol",
+            type=float,
+            default=None,
+            help="tolerance for points on the manifold (default 1e-6)",
+        )
+        p.add_argument("--plot", default=None, metavar="FILE.png", help="also draw the result")
+
+    sample = sub.add_parser(
+        "sample",
+        help="sample the spline through FRAMES",
+        epilog=_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    frames_args(sample)
+    sample.add_argument(
+        "--num",
+        type=int,
+        required=True,
+        metavar="N",
+        help="number of uniformly spaced samples in [t_0, t_{n-1}] (>= 2)",
+    )
+    sample.add_argument(
+        "--derivatives",
+        type=int,
+        default=0,
+        metavar="K",
+        help="also write derivatives of orders 1..K (manifolds: K <= 2, the "
+        "velocity and covariant acceleration in tangent coordinates)",
+    )
+
+    tune = sub.add_parser(
+        "tune",
+        help="tune velocities and knot times of FRAMES",
+        epilog=_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    frames_args(tune)
+    tune.add_argument(
+        "--objective",
+        default="acceleration",
+        help="objective name (default: acceleration, the energy of the "
+        "covariant acceleration); see jaxspline.OBJECTIVES",
+    )
+    tune.add_argument(
+        "--free",
+        default="velocities,times",
+        help="comma-separated free parameters: velocities, times",
+    )
+    tune.add_argument("--steps", type=int, default=100, help="optimizer steps (default 100)")
+    tune.add_argument(
+        "--free-ends",
+        action="store_true",
+        help="also free the velocities at the first and last knots",
+    )
+    return parser
+
+
+def _error(message: str) -> int:
+    print(f"jaxspline: error: {message}", file=sys.stderr)
+    return 2
+
+
+def _progress(message: str) -> None:
+    print(f"jaxspline: {message}", file=sys.stderr, flush=True)
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="jaxspline", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
-    demo = sub.add_parser("demo", help="run the built-in example and print a summary")
-    demo.add_argument("--out", default="out", help="directory for figures")
-    args = parser.parse_args(argv)
-    if args.command == "demo":
-        return _demo(args)
-    return 2  # pragma: no cover
+    """Run the ``jaxspline`` command with ``argv`` (default ``sys.argv[1:]``); returns the exit
+    status (0 success, 1 a demo check failed, 2 bad input)."""
+    parser = _parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse: --help (0) or a usage error (2)
+        return int(exc.code or 0)
+
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    from ._io import FrameFileError
+
+    try:
+        if args.command == "demo":
+            from ._demo import run_demo
+
+            return run_demo(args.out, plots=not args.no_plots)
+        if args.command == "sample":
+            return _sample(args)
+        return _tune(args)
+    except FrameFileError as err:
+        return _error(str(err))
+    except _UsageError as err:
+        return _error(str(err))
+    except ImportError as err:
+        return _error(str(err))
+
+
+# --- shared ------------------------------------------------------------------------------------
+
+
+def _read(args):
+    from ._io import DEFAULT_TOL, check_output_path, read_frames
+
+    if args.m is not None and args.m < 1:
+        raise _UsageError(f"--m must be an integer >= 1; got {args.m}")
+    if args.tol is not None and not args.tol > 0:
+        raise _UsageError(f"--tol must be > 0; got {args.tol}")
+    check_output_path(args.out)
+    if args.plot is not None:
+        _check_plot_path(args.plot)
+    tol = DEFAULT_TOL if args.tol is None else args.tol
+    return read_frames(args.frames, manifold=args.manifold, tol=tol)
+
+
+def _check_plot_path(path):
+    import os
+
+    from ._io import FrameFileError
+
+    if not str(path).lower().endswith(".png"):
+        raise FrameFileError(path, "--plot needs a .png file name")
+    directory = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(directory):
+        raise FrameFileError(path, f"cannot write: directory {directory} does not exist")
+
+
+def _spline(frames, m):
+    import jax.numpy as jnp
+
+    from ._io import FrameFileError
+    from ._spline import interpolate
+
+    k = frames.k
+    m = m if m is not None else (frames.m if frames.m is not None else max(2, k))
+    if m < k:
+        raise FrameFileError(
+            frames.path, f"m = {m} is less than the number of derivative orders given ({k})"
+        )
+    to_jnp = lambda x: jnp.asarray(x) if not isinstance(x, tuple) else tuple(map(to_jnp, x))  # noqa: E731
+    try:
+        return interpolate(
+            jnp.asarray(frames.times),
+            to_jnp(frames.points),
+            *(to_jnp(d) for d in frames.derivatives),
+            m=m,
+            manifold=frames.manifold,
+        )
+    except ValueError as err:
+        raise FrameFileError(frames.path, str(err)) from None
+
+
+def _evaluate_chunk(spline, t, order):
+    """(points, derivatives of orders 1..order) at times t, in one jitted program."""
+    from .manifolds import Euclidean
+
+    out = [spline(t)]
+    for j in range(1, order + 1):
+        if isinstance(spline.manifold, Euclidean):
+            out.append(spline.derivative(t, j))
+        elif j == 1:
+            out.append(spline.velocity(t))
+        else:
+            out.append(spline.covariant_acceleration(t))
+    return tuple(out)
+
+
+_JIT_EVALUATE = None
+
+
+def _jit_evaluate():
+    global _JIT_EVALUATE
+    if _JIT_EVALUATE is None:
+        import jax
+
+        _JIT_EVALUATE = jax.jit(_evaluate_chunk, static_argnums=2)
+    return _JIT_EVALUATE
+
+
+def _sample_times(spline, num):
+    import numpy as np
+
+    t = np.asarray(spline.times)
+    out = np.linspace(t[0], t[-1], num)
+    out[-1] = t[-1]
+    return out
+
+
+def sample_spline(spline, times, order: int = 0, progress: bool = True):
+    """Evaluate points and derivatives of orders 1..``order`` at ``times`` (numpy, (N,)).
+
+    Runs in chunks of :data:`CHUNK` samples (one compiled program, the last chunk padded),
+    reporting progress on stderr when there is more than one chunk. Returns ``(points,
+    [derivative_1, ...])`` as numpy arrays (tuples on products) with leading axis N.
+    """
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    fn = _jit_evaluate()
+    n = len(times)
+    if n <= CHUNK:
+        out = fn(spline, jnp.asarray(times), order)
+        out = jax.tree.map(np.asarray, out)
+        return out[0], list(out[1:])
+    chunks = -(-n // CHUNK)
+    padded = np.full(chunks * CHUNK, times[-1])
+    padded[:n] = times
+    parts = []
+    start = time.perf_counter()
+    for c in range(chunks):
+        out = fn(spline, jnp.asarray(padded[c * CHUNK : (c + 1) * CHUNK]), order)
+        parts.append(jax.tree.map(np.asarray, out))
+        if progress:
+            done = min(n, (c + 1) * CHUNK)
+            _progress(f"sample: {done}/{n} points ({time.perf_counter() - start:.1f} s)")
+    out = jax.tree.map(lambda *xs: np.concatenate(xs)[:n], *parts)
+    return out[0], list(out[1:])
+
+
+# --- sample ------------------------------------------------------------------------------------
+
+
+def _sample(args) -> int:
+    from ._io import write_frames
+    from .manifolds import Euclidean
+
+    if args.num < 2:
+        raise _UsageError(f"--num must be >= 2; got {args.num}")
+    if args.derivatives < 0:
+        raise _UsageError(f"--derivatives must be >= 0; got {args.derivatives}")
+    frames = _read(args)
+    if args.derivatives > 2 and not isinstance(frames.manifold, Euclidean):
+        raise _UsageError(
+            f"--derivatives: at most 2 on {frames.name} (the velocity and the covariant "
+            f"acceleration); got {args.derivatives}"
+        )
+    spline = _spline(frames, args.m)
+    ts = _sample_times(spline, args.num)
+    points, derivs = sample_spline(spline, ts, args.derivatives)
+    write_frames(
+        args.out,
+        frames.manifold,
+        ts,
+        points,
+        derivs,
+        comment=f"jaxspline sample: {args.num} samples of {frames.path}, m = {spline.m}",
+    )
+    if args.plot:
+        from ._demo import plot_spline
+
+        plot_spline(args.plot, [("spline", spline)], frames=frames)
+    print(f"wrote {args.num} samples to {args.out}" + (f" and {args.plot}" if args.plot else ""))
+    return 0
+
+
+# --- tune --------------------------------------------------------------------------------------
+
+
+_STATUS = {
+    0: "step limit reached",
+    1: "gradient tolerance met",
+    2: "no further decrease possible",
+    3: "stopped at a non-finite objective",
+}
+
+
+def _tune(args) -> int:
+    import numpy as np
+
+    from ._io import write_frames
+
+    try:
+        from ._objectives import OBJECTIVES
+        from ._tune import tune
+    except ImportError:  # pragma: no cover - a partial installation
+        raise _UsageError("tuning is not available in this version of jaxspline") from None
+    if args.objective not in OBJECTIVES:
+        raise _UsageError(
+            f"--objective must be one of {', '.join(sorted(OBJECTIVES))}; got {args.objective!r}"
+        )
+    free = tuple(x.strip() for x in args.free.split(",") if x.strip())
+    bad = [x for x in free if x not in ("velocities", "times")]
+    if bad or not free:
+        raise _UsageError(f"--free must list velocities and/or times; got {args.free!r}")
+    if args.steps < 0:
+        raise _UsageError(f"--steps must be >= 0; got {args.steps}")
+    frames = _read(args)
+    if frames.times.shape[0] < 3 and not ("velocities" in free and args.free_ends):
+        raise _UsageError(
+            "with 2 frames there are no interior velocities or knot times to "
+            "tune (free the end velocities: --free velocities --free-ends)"
+        )
+    spline = _spline(frames, args.m)
+    every = max(1, args.steps // 10)
+    start = time.perf_counter()
+
+    last = [-1]
+
+    def report(step, loss, grad_norm):
+        if step == last[0]:
+            return
+        last[0] = step
+        _progress(
+            f"tune: step {step}/{args.steps}  {args.objective} {float(np.min(loss)):.6g}  "
+            f"|grad| {float(np.min(grad_norm)):.3g}  ({time.perf_counter() - start:.1f} s)"
+        )
+
+    tuned, history = tune(
+        spline,
+        args.objective,
+        free=free,
+        steps=args.steps,
+        free_end_velocities=args.free_ends,
+        callback=report,
+        every=every,
+        progress=False,
+    )
+    loss = np.asarray(history.loss)
+    write_frames(
+        args.out,
+        frames.manifold,
+        np.asarray(tuned.times),
+        tuned.points,
+        tuned.derivatives,
+        m=spline.m,
+        comment=f"jaxspline tune: {args.objective} over {','.join(free)} of {frames.path}",
+    )
+    if args.plot:
+        from ._demo import plot_spline
+
+        plot_spline(args.plot, [("before", spline), ("tuned", tuned)], frames=frames)
+    status = _STATUS.get(int(getattr(history, "status", -1)), "")
+    state = "converged" if bool(history.converged) else "not converged"
+    print(
+        f"{args.objective}: {loss[0]:.6g} -> {loss[-1]:.6g} after {int(history.num_steps)} "
+        f"steps ({state}{': ' + status if status else ''}); wrote {args.out}"
+        + (f" and {args.plot}" if args.plot else "")
+    )
+    return 0
 
 
 if __name__ == "__main__":  # pragma: no cover
