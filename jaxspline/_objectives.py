@@ -25,6 +25,17 @@ Conventions
     projection of the ambient third derivative, which differs by curvature terms).
 
   In R^d all three reduce to the ordinary derivatives s', s'', s'''.
+  On SO3 and SO(d) (the Frobenius metric is bi-invariant) and on spheres these are the
+  Levi-Civita derivatives. SE3 has no bi-invariant metric: there the same formulas use SE3's
+  ``project`` (the se(3) part of a p⁻¹, spatial convention) and ``inner`` (the Euclidean
+  norm of twists): a well-defined objective, not a Riemannian covariant derivative.
+
+Cost. In R^d the exact energies are a few small matrix products. On curved manifolds the
+time derivatives are nested forward-mode autodiff of the whole evaluation at every node, so
+program size grows steeply with the order j. Measured on 2 shared CPU cores (Sphere(2), 4
+knots): compiling ``energy`` takes ~2 s (j = 1), ~4 s (j = 2), ~7 s (j = 3); its *gradient*
+~11 s (j = 1), ~26 s (j = 2) and several minutes (j = 3). Tuning for the covariant jerk on a
+curved manifold is therefore impractical; its values are cheap.
 """
 
 from __future__ import annotations
@@ -79,21 +90,47 @@ def _segment_times(spline, tau):
     return times[:-1, None] + h[:, None] * tau[None, :], h
 
 
-def _quadrature(spline, integrand, nodes):
-    """Σ_i h_i Σ_k w_k f(t_i + h_i τ_k) for ``integrand(t_flat) -> (N,)``."""
+def _quadrature(spline, order, transform, nodes):
+    """Σ_i h_i Σ_k w_k F(‖D^j s‖²(t_i + h_i τ_k)) with F = ``transform``, j = ``order``."""
     nodes = _check_int("nodes", nodes, 1)
     tau, w = _gauss_legendre(nodes, spline.dtype)
-    t, h = _segment_times(spline, tau)
-    values = integrand(t.reshape(-1)).reshape(t.shape)
+    h = spline.times[1:] - spline.times[:-1]
+    values = transform(_sq_norm_at(spline, tau, order))
     return jnp.sum(h * jnp.sum(values * w[None, :], axis=1))
 
 
-def _uniform_samples(spline, samples):
-    """Real times on a uniform τ grid per segment (both endpoints included), flattened."""
+def _uniform_sq_norm(spline, order, samples):
+    """‖D^j s‖² on a uniform τ grid per segment (both endpoints included), flattened."""
     samples = _check_int("samples", samples, 2)
     tau = jnp.linspace(0.0, 1.0, samples, dtype=spline.dtype)
+    return _sq_norm_at(spline, tau, order).reshape(-1)
+
+
+def _sq_norm_at(spline, tau, order):
+    """‖D^j s‖² at τ = ``tau`` (q,) on every segment: ``(n − 1, q)``.
+
+    R^d: from the segment polynomials in τ (Remark 3.2), s^(j) = h^{−j} q^(j)(τ), evaluated at
+    the fixed nodes (no knot search). Manifolds: at the real times t_i + h_i τ through the
+    spline's evaluation (see :func:`_covariant_sq_norm`).
+    """
+    if isinstance(spline.manifold, Euclidean):
+        c = spline.segment_coefficients(real_time=False)  # (N, D + 1, d)
+        h = spline.times[1:] - spline.times[:-1]
+        b = _tau_derivative_coefficients(c, order)  # (N, K, d)
+        powers = tau[:, None] ** jnp.arange(b.shape[1], dtype=tau.dtype)[None, :]  # (q, K)
+        d = jnp.einsum("qa,nad->nqd", powers, b) * (h ** (-order))[:, None, None]
+        return jnp.sum(d * d, axis=-1)
     t, _ = _segment_times(spline, tau)
-    return t.reshape(-1)
+    return _covariant_sq_norm(spline, t.reshape(-1), order).reshape(t.shape)
+
+
+def _tau_derivative_coefficients(c, order):
+    """Coefficients (increasing powers) of the order-th τ-derivative; ``c`` is (N, D+1, d)."""
+    n_coef = c.shape[1]
+    if order >= n_coef:
+        return jnp.zeros((c.shape[0], 1, c.shape[2]), dtype=c.dtype)
+    mult = np.array([math.perm(a + order, order) for a in range(n_coef - order)], np.float64)
+    return c[:, order:, :] * jnp.asarray(mult, dtype=c.dtype)[None, :, None]
 
 
 def _jet(spline, t, order):
@@ -116,19 +153,10 @@ def _vmap(fn, *args):
     return jax.vmap(fn)(*args)
 
 
-def _sq_norm(manifold, s, v):
-    """‖v‖² at s, per point: (N,)."""
-    if isinstance(manifold, Euclidean):
-        return jnp.sum(v * v, axis=-1)
-    return _vmap(manifold.inner, s, v, v)
-
-
 def _covariant_sq_norm(spline, t, order):
-    """‖D^j s‖² at flat times ``t`` (N,) for j = order (see the module docstring)."""
+    """‖D^j s‖² at flat times ``t`` (N,) for j = order, on a non-Euclidean manifold (see the
+    module docstring): nested forward-mode derivatives of ``spline(t)`` in t."""
     man = spline.manifold
-    if isinstance(man, Euclidean):
-        d = spline.derivative(t, order)
-        return jnp.sum(d * d, axis=-1)
     if order == 0:
         raise ValueError("energy: `order` must be >= 1 on a manifold (order 0 has no meaning)")
     if order in (1, 2):
@@ -150,14 +178,6 @@ def _covariant_sq_norm(spline, t, order):
         f"energy: `order` must be 1, 2 or 3 on {man!r} (velocity, covariant acceleration, "
         f"covariant jerk); got {order}. Any order is available in R^d."
     )
-
-
-def _speed_sq(spline, t):
-    return _covariant_sq_norm(spline, t, 1)
-
-
-def _accel_sq(spline, t):
-    return _covariant_sq_norm(spline, t, 2)
 
 
 def _safe_sqrt(x):
@@ -213,7 +233,7 @@ def energy(spline, order: int = 2, *, nodes: int | None = None):
         return _exact_euclidean_energy(spline, order)
     if nodes is None:
         nodes = DEFAULT_NODES
-    return _quadrature(spline, lambda t: _covariant_sq_norm(spline, t, order), nodes)
+    return _quadrature(spline, order, lambda sq: sq, nodes)
 
 
 def _exact_euclidean_energy(spline, order):
@@ -244,7 +264,7 @@ def arc_length(spline, *, nodes: int = DEFAULT_NODES):
     The integrand is not polynomial, so the result is a quadrature approximation in R^d too.
     The square root is guarded so the gradient is finite where the speed vanishes.
     """
-    return _quadrature(spline, lambda t: _safe_sqrt(_speed_sq(spline, t)), nodes)
+    return _quadrature(spline, 1, _safe_sqrt, nodes)
 
 
 def total_time(spline):
@@ -260,30 +280,26 @@ def peak_speed(spline, *, samples: int = DEFAULT_SAMPLES, p: float | None = None
     (Σ_k ‖ṡ(t_k)‖^p)^{1/p}, an upper bound of the sampled max within a factor N^{1/p}
     (N = samples·(n − 1)); use it as a differentiable surrogate.
     """
-    return _peak(_speed_sq(spline, _uniform_samples(spline, samples)), p)
+    return _peak(_uniform_sq_norm(spline, 1, samples), p)
 
 
 def peak_acceleration(spline, *, samples: int = DEFAULT_SAMPLES, p: float | None = None):
     """Peak (covariant) acceleration max_t ‖D ṡ/dt‖ over a uniform grid; ``p`` as
     :func:`peak_speed`. In R^d, ‖s̈‖."""
-    return _peak(_accel_sq(spline, _uniform_samples(spline, samples)), p)
+    return _peak(_uniform_sq_norm(spline, 2, samples), p)
 
 
 def speed_limit_penalty(spline, vmax, *, nodes: int = DEFAULT_NODES):
     """∫ max(0, ‖ṡ‖² − vmax²)² dt: zero when the speed stays below ``vmax``, C¹ in the
     parameters, growing like the fourth power of the excess. By quadrature."""
     vmax = jnp.asarray(vmax, dtype=spline.dtype)
-    return _quadrature(
-        spline, lambda t: jnp.maximum(_speed_sq(spline, t) - vmax**2, 0.0) ** 2, nodes
-    )
+    return _quadrature(spline, 1, lambda sq: jnp.maximum(sq - vmax**2, 0.0) ** 2, nodes)
 
 
 def acceleration_limit_penalty(spline, amax, *, nodes: int = DEFAULT_NODES):
     """∫ max(0, ‖D ṡ/dt‖² − amax²)² dt, as :func:`speed_limit_penalty` for the acceleration."""
     amax = jnp.asarray(amax, dtype=spline.dtype)
-    return _quadrature(
-        spline, lambda t: jnp.maximum(_accel_sq(spline, t) - amax**2, 0.0) ** 2, nodes
-    )
+    return _quadrature(spline, 2, lambda sq: jnp.maximum(sq - amax**2, 0.0) ** 2, nodes)
 
 
 # --- objectives by name ----------------------------------------------------------------------

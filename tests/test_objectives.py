@@ -88,13 +88,29 @@ def _energies_quad(spline):
     return jnp.stack([js.energy(spline, j, nodes=16) for j in range(5)])
 
 
+@jax.jit
+def _energies_reference(spline):
+    """Independent of jaxspline._objectives: 16-node Gauss-Legendre of ‖spline.derivative‖²
+    (the Leibniz formula, eq. 8, at real times)."""
+    x, w = np.polynomial.legendre.leggauss(16)
+    h = spline.times[1:] - spline.times[:-1]
+    t = spline.times[:-1, None] + h[:, None] * (x + 1) / 2
+    out = []
+    for j in range(5):
+        d = spline.derivative(t.reshape(-1), j).reshape(*t.shape, -1)
+        out.append(jnp.sum(h * jnp.sum(jnp.sum(d * d, -1) * w / 2, axis=1)))
+    return jnp.stack(out)
+
+
 @pytest.mark.parametrize("m, k", [(1, 1), (2, 1), (3, 2), (4, 3)])
 def test_exact_energy_matches_quadrature(m, k):
-    """Exact (Gram matrix of the segment polynomial) vs 16-node Gauss-Legendre of the Leibniz
-    derivatives (exact for these degrees): agreement to 1e-10 relative, orders 0..4."""
+    """Exact (Gram matrix of the segment polynomial in u = 2τ − 1) vs 16-node Gauss-Legendre
+    (exact for these degrees), both ``energy(nodes=16)`` and an independent quadrature of the
+    Leibniz derivatives ``spline.derivative``: agreement to 1e-10 relative, orders 0..4."""
     s = _euclidean(seed=m, m=m, k=k)
     exact, quad = np.asarray(_energies_exact(s)), np.asarray(_energies_quad(s))
     np.testing.assert_allclose(exact, quad, rtol=1e-10)
+    np.testing.assert_allclose(exact, _energies_reference(s), rtol=1e-10)
     assert np.all(exact > 0)
 
 
@@ -104,6 +120,7 @@ def test_exact_energy_learnable_smoothing_and_closed_form():
     s = _euclidean(seed=7, m=3, k=1)
     s = s.replace(smoothing=js.learnable_smoothing(3, jnp.array([1.0, 0.4, -0.3, 0.2])))
     np.testing.assert_allclose(_energies_exact(s), _energies_quad(s), rtol=1e-10)
+    np.testing.assert_allclose(_energies_exact(s), _energies_reference(s), rtol=1e-10)
     t = jnp.array([0.0, 0.5, 2.0, 3.5])
     line = js.interpolate(t, jnp.stack([t, 2 * t], -1), jnp.tile(jnp.array([1.0, 2.0]), (4, 1)))
     e = np.asarray(_energies_exact(line))
