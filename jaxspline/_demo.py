@@ -150,15 +150,14 @@ def _continuity_jump(spline, order: int) -> float:
 # --- matplotlib ----------------------------------------------------------------------------------
 
 
-def _matplotlib():
+def _matplotlib(hint: str = "or run the demo with --no-plots"):
     """(Figure class, FigureCanvasAgg), or a clear ImportError."""
     try:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
     except ImportError:
         raise ImportError(
-            "the figures need matplotlib: pip install 'jaxspline[plot]' (or run the demo with "
-            "--no-plots)"
+            f"the figures need matplotlib: pip install 'jaxspline[plot]' ({hint})"
         ) from None
     return Figure, FigureCanvasAgg
 

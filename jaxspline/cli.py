@@ -195,6 +195,9 @@ def _check_plot_path(path):
 
     if not str(path).lower().endswith(".png"):
         raise FrameFileError(path, "--plot needs a .png file name")
+    from ._demo import _matplotlib
+
+    _matplotlib("or leave out --plot")  # before any work, so nothing is written without it
     directory = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(directory):
         raise FrameFileError(path, f"cannot write: directory {directory} does not exist")

@@ -652,3 +652,20 @@ def test_points_within_tolerance_are_projected(tmp_path, capsys):
     assert np.max(np.abs(np.sum(f.points * f.derivatives[0], axis=1))) < 1e-15
     with pytest.raises(_io.FrameFileError, match="row 2.*not on sphere2"):
         _io.read_frames(src, tol=1e-12)
+
+
+def test_missing_matplotlib_is_a_clear_error_before_any_output(tmp_path, capsys, monkeypatch):
+    import sys
+
+    for name in ("matplotlib.figure", "matplotlib.backends.backend_agg"):
+        monkeypatch.setitem(sys.modules, name, None)  # import raises ModuleNotFoundError
+    src = tmp_path / "f.csv"
+    _, times, points, vel = _frames("r3")
+    _write_input(src, "r3", times, points, vel, "csv")
+    out, png = tmp_path / "o.csv", tmp_path / "o.png"
+    assert main(["sample", str(src), "--num", "3", "--out", str(out), "--plot", str(png)]) == 2
+    err = capsys.readouterr().err
+    assert "need matplotlib" in err and "jaxspline[plot]" in err
+    assert main(["demo", "--out", str(tmp_path / "figs")]) == 2
+    assert "--no-plots" in capsys.readouterr().err
+    assert sorted(os.listdir(tmp_path)) == ["f.csv"]
