@@ -471,6 +471,12 @@ def run_demo(out_dir="out", plots: bool = True, stream=None) -> int:
         now = time.perf_counter()
         timings[section] = timings.get(section, 0.0) + now - clock[0]
         clock[0] = now
+        # progress on stderr (the summary on stdout comes at the end)
+        print(
+            f"jaxspline: demo: {section.split('  ')[0]} done ({now - start:.1f} s)",
+            file=sys.stderr,
+            flush=True,
+        )
 
     def emit(line=""):
         print(line, file=out, flush=True)
