@@ -4,6 +4,10 @@ Implements Jakubiak, Silva Leite & Rodrigues, "A two-step algorithm of smooth sp
 generation on Riemannian manifolds", J. Comput. Appl. Math. 194 (2006) 177–191.
 """
 
+from ._fast import evaluate_chunked as evaluate_chunked
+from ._fast import fast_evaluate as fast_evaluate
+from ._fast import sample_uniform as sample_uniform
+from ._fast import uniform_times as uniform_times
 from ._objectives import OBJECTIVES as OBJECTIVES
 from ._objectives import acceleration_limit_penalty as acceleration_limit_penalty
 from ._objectives import arc_length as arc_length
@@ -13,6 +17,10 @@ from ._objectives import peak_acceleration as peak_acceleration
 from ._objectives import peak_speed as peak_speed
 from ._objectives import speed_limit_penalty as speed_limit_penalty
 from ._objectives import total_time as total_time
+from ._sharding import batch_mesh as batch_mesh
+from ._sharding import shard_batch as shard_batch
+from ._sharding import shard_evaluate as shard_evaluate
+from ._sharding import stack as stack
 from ._smoothing import Smoothing as Smoothing
 from ._smoothing import learnable_smoothing as learnable_smoothing
 from ._smoothing import smoothing as smoothing
@@ -45,15 +53,23 @@ __all__ = [
     "TuneHistory",
     "acceleration_limit_penalty",
     "arc_length",
+    "batch_mesh",
     "energy",
+    "evaluate_chunked",
+    "fast_evaluate",
     "get_objective",
     "interpolate",
     "learnable_smoothing",
     "peak_acceleration",
     "peak_speed",
+    "sample_uniform",
+    "shard_batch",
+    "shard_evaluate",
     "smoothing",
     "speed_limit_penalty",
+    "stack",
     "total_time",
     "tune",
+    "uniform_times",
     "validate",
 ]

@@ -1,0 +1,258 @@
+"""Fast paths (jaxspline._fast, jaxspline._knots): the same values as the generic engine.
+
+The reference is the generic engine written out here: ``searchsorted`` knot search, frames
+gathered per query, ``jax.vmap`` of ``_two_step.segment_point``. float64; every comparison is
+to 1e-12 relative to max(1, max |value|) unless stated.
+"""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxspline as js
+from jaxspline import _fast
+from jaxspline._knots import segment_index
+from jaxspline._two_step import segment_point
+from jaxspline.manifolds import SO3, Euclidean, Product, Sphere
+
+TOL = 1e-12
+
+
+def reference(spline, t):
+    """The generic engine: searchsorted + gathered frames + vmap(segment_point)."""
+    t = jnp.asarray(t, dtype=spline.dtype)
+    shape = t.shape
+    tf = t.reshape(-1)
+    times = spline.times
+    n = times.shape[0]
+    if spline.extrapolate == "clamp":
+        tf = jnp.clip(tf, times[0], times[-1])
+    idx = jnp.clip(jnp.searchsorted(times, tf, side="right") - 1, 0, n - 2)
+    t0 = times[idx]
+    h = times[idx + 1] - t0
+    tau = (tf - t0) / h
+    take = lambda i: lambda x: x[i]  # noqa: E731
+    p0 = jax.tree.map(take(idx), spline.points)
+    p1 = jax.tree.map(take(idx + 1), spline.points)
+    d0 = tuple(jax.tree.map(take(idx), d) for d in spline.derivatives)
+    d1 = tuple(jax.tree.map(take(idx + 1), d) for d in spline.derivatives)
+    man, phi = spline.manifold, spline.smoothing
+    out = jax.vmap(lambda *a: segment_point(man, phi, *a))(p0, d0, p1, d1, h, tau)
+    return jax.tree.map(lambda x: x.reshape(*shape, *x.shape[1:]), out)
+
+
+def rel_err(a, b):
+    errs = []
+    for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b), strict=True):
+        x, y = np.asarray(x), np.asarray(y)
+        assert x.shape == y.shape
+        errs.append(np.max(np.abs(x - y), initial=0.0) / max(1.0, np.max(np.abs(y), initial=0.0)))
+    return max(errs)
+
+
+def knot_times(rng, n):
+    return np.cumsum(np.concatenate([[rng.uniform(-1, 1)], rng.uniform(0.3, 2.0, n - 1)]))
+
+
+def queries(rng, times, size=3000, outside=True):
+    lo, hi = times[0], times[-1]
+    pad = 0.5 if outside else 0.0
+    return np.concatenate([rng.uniform(lo - pad, hi + pad, size), times, [lo, hi]])
+
+
+def euclidean_spline(seed, n=9, d=3, k=1, m=2, extrapolate="extend"):
+    rng = np.random.default_rng(seed)
+    times = knot_times(rng, n)
+    derivs = [rng.normal(size=(n, d)) for _ in range(k)]
+    s = js.interpolate(times, rng.normal(size=(n, d)), *derivs, m=m, extrapolate=extrapolate)
+    return s, rng
+
+
+def so3_spline(seed, n=9, k=1, m=2, representation="quaternion", convention="spatial"):
+    rng = np.random.default_rng(seed)
+    man = SO3(representation=representation, convention=convention)
+    times = knot_times(rng, n)
+    q = man.random_point(jax.random.key(seed), (n,))
+    derivs = [0.7 * rng.normal(size=(n, 3)) for _ in range(k)]
+    return js.interpolate(times, q, *derivs, m=m, manifold=man), rng
+
+
+# --- knot search ---
+@pytest.mark.parametrize("kind", ["uniform", "clustered", "wide", "two"])
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_segment_index_equals_searchsorted(kind, dtype):
+    rng = np.random.default_rng(len(kind))
+    for _ in range(5):
+        n = 2 if kind == "two" else int(rng.integers(3, 200))
+        if kind == "clustered":  # most knots in a few buckets
+            times = np.cumsum(rng.exponential(1.0, n) ** 4 + 1e-3)
+        elif kind == "wide":
+            times = np.unique(rng.normal(size=n) * 1e3)
+        else:
+            times = knot_times(rng, n)
+        times = times.astype(dtype)
+        if np.any(np.diff(times) <= 0):
+            continue
+        t = np.concatenate([
+            queries(rng, times), np.nextafter(times, np.inf), np.nextafter(times, -np.inf),
+            [np.inf, -np.inf],
+        ]).astype(dtype)
+        want = np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 2)
+        got = np.asarray(jax.jit(segment_index)(jnp.asarray(times), jnp.asarray(t)))
+        np.testing.assert_array_equal(got, want)
+
+
+def test_segment_index_shapes_vmap_and_grad():
+    times = jnp.array([0.0, 1.0, 2.5, 4.0])
+    t = jnp.array([[-1.0, 0.5], [2.5, 9.0]])
+    assert segment_index(times, t).tolist() == [[0, 0], [2, 2]]
+    batch = jax.vmap(segment_index)(jnp.stack([times, 2 * times]), jnp.stack([t, t]))
+    assert batch.tolist() == [[[0, 0], [2, 2]], [[0, 0], [1, 2]]]
+    # The index carries no gradient; gradients w.r.t. the knot times flow through t_i and h.
+    s = js.interpolate(times, jnp.ones((4, 2)) * jnp.arange(4.0)[:, None], jnp.ones((4, 2)), m=2)
+    g = jax.grad(lambda tt: jnp.sum(s.replace(times=tt)(jnp.array([0.3, 3.0]))))(times)
+    assert np.all(np.isfinite(np.asarray(g)))
+
+
+# --- random queries ---
+@pytest.mark.parametrize("d,k,m", [(1, 1, 1), (3, 1, 2), (3, 2, 3), (2, 3, 4), (3, 0, 2)])
+@pytest.mark.parametrize("extrapolate", ["extend", "clamp"])
+def test_euclidean_fast_matches_engine(d, k, m, extrapolate):
+    s, rng = euclidean_spline(d + 10 * k + m, d=d, k=k, m=m, extrapolate=extrapolate)
+    t = queries(rng, np.asarray(s.times))
+    want = reference(s, t)
+    assert rel_err(js.fast_evaluate(s, t), want) < TOL
+    assert rel_err(s(t), want) < TOL
+    assert rel_err(js.evaluate_chunked(s, t, chunk=257), want) < TOL
+
+
+@pytest.mark.parametrize("representation", ["quaternion", "matrix"])
+@pytest.mark.parametrize("convention", ["spatial", "body"])
+@pytest.mark.parametrize("k,m", [(1, 1), (1, 2), (2, 3), (1, 4)])
+def test_so3_fast_matches_engine(representation, convention, k, m):
+    s, rng = so3_spline(k + 7 * m, k=k, m=m, representation=representation,
+                        convention=convention)
+    t = queries(rng, np.asarray(s.times), outside=False)
+    want = reference(s, t)
+    assert rel_err(js.fast_evaluate(s, t), want) < TOL
+    assert rel_err(s(t), want) < TOL
+    assert rel_err(js.evaluate_chunked(s, t, chunk=1000), want) < TOL
+    # Outside [t_0, t_{n-1}] φ(τ) grows like |τ|^(2m+1) (2e8 at m = 4, half a segment out) and
+    # scales the geodesic's angle, so rounding differences of order eps are amplified by it.
+    out = np.concatenate([np.asarray(s.times[:1]) - 0.5, np.asarray(s.times[-1:]) + 0.5])
+    assert rel_err(js.fast_evaluate(s, out), reference(s, out)) < 1e-8
+
+
+def test_generic_fallback_sphere_and_product():
+    rng = np.random.default_rng(3)
+    n = 7
+    times = knot_times(rng, n)
+    sphere = Sphere(2)
+    p = sphere.random_point(jax.random.key(0), (n,))
+    v = jax.vmap(lambda key, x: sphere.random_tangent(key, x, 0.5))(
+        jax.random.split(jax.random.key(1), n), p)
+    s = js.interpolate(times, p, v, m=3, manifold=sphere)
+    t = queries(rng, times)
+    assert not _fast.has_kernel(sphere)
+    assert rel_err(js.fast_evaluate(s, t), reference(s, t)) < TOL
+    prod = Product(SO3(), Euclidean(3))
+    pts = (SO3().random_point(jax.random.key(2), (n,)), jnp.asarray(rng.normal(size=(n, 3))))
+    vel = (jnp.asarray(rng.normal(size=(n, 3))), jnp.asarray(rng.normal(size=(n, 3))))
+    s = js.interpolate(times, pts, vel, m=2, manifold=prod)
+    assert rel_err(js.evaluate_chunked(s, t, chunk=500), reference(s, t)) < TOL
+
+
+def test_query_shapes_blocks_and_empty():
+    s, rng = euclidean_spline(1, n=30)
+    t = rng.uniform(-1, 40, size=(3, 2 * _fast.BLOCK + 5))  # several blocks, ragged end
+    out = js.fast_evaluate(s, t)
+    assert out.shape == (3, 2 * _fast.BLOCK + 5, 3)
+    assert rel_err(out, reference(s, t)) < TOL
+    assert js.fast_evaluate(s, jnp.zeros((0,))).shape == (0, 3)
+    assert js.fast_evaluate(s, 0.25).shape == (3,)
+    with pytest.raises(ValueError, match="chunk"):
+        js.evaluate_chunked(s, t, chunk=0)
+
+
+def test_gradients_match_engine():
+    s, rng = so3_spline(5, n=6, representation="quaternion")
+    t = jnp.asarray(queries(rng, np.asarray(s.times), size=50))
+
+    def loss(fn):
+        def f(times, points, vel):
+            sp = s.replace(times=times, points=points, velocities=vel)
+            return jnp.sum(jnp.sin(fn(sp, t)))
+        return jax.grad(f, argnums=(0, 1, 2))(s.times, s.points, s.velocities)
+
+    want = loss(reference)
+    assert rel_err(loss(lambda sp, tt: _fast.fast_value(sp, tt, 16)), want) < 1e-10
+    assert rel_err(loss(lambda sp, tt: sp(tt)), want) < 1e-10
+
+
+def test_vmap_over_a_batch_of_splines():
+    batch = [euclidean_spline(i, n=8)[0] for i in range(3)]
+    stacked = jax.tree.map(lambda *x: jnp.stack(x), *batch)
+    t = jnp.linspace(-0.5, 9.0, 300)
+    got = jax.vmap(lambda sp: _fast.fast_value(sp, t, 64))(stacked)
+    for i, sp in enumerate(batch):
+        assert rel_err(got[i], reference(sp, t)) < TOL
+
+
+def test_float32_is_finite_and_close():
+    s, rng = so3_spline(9, representation="quaternion")
+    s32 = jax.tree.map(lambda x: x.astype(jnp.float32), s)
+    t = queries(rng, np.asarray(s32.times), outside=False).astype(np.float32)
+    got = js.fast_evaluate(s32, t)
+    assert got.dtype == jnp.float32 and np.all(np.isfinite(np.asarray(got)))
+    s64 = jax.tree.map(lambda x: x.astype(jnp.float64), s32)  # the same (rounded) data
+    assert rel_err(got, reference(s64, t.astype(np.float64))) < 1e-4  # float32 rounding
+
+
+# --- uniform grids ---
+@pytest.mark.parametrize("maker", ["euclidean", "so3q", "so3m", "sphere"])
+@pytest.mark.parametrize("endpoint", [True, False])
+def test_sample_uniform_matches_engine(maker, endpoint):
+    if maker == "euclidean":
+        s, _ = euclidean_spline(2, n=7, k=2, m=3)
+    elif maker == "sphere":
+        sphere = Sphere(3)
+        p = sphere.random_point(jax.random.key(4), (5,))
+        v = jax.vmap(lambda key, x: sphere.random_tangent(key, x, 0.5))(
+            jax.random.split(jax.random.key(5), 5), p)
+        s = js.interpolate(jnp.arange(5.0) ** 1.5, p, v, m=2, manifold=sphere)
+    else:
+        s, _ = so3_spline(3, n=7, representation="quaternion" if maker == "so3q" else "matrix")
+    num = 37
+    t = js.uniform_times(s, num, endpoint)
+    n = s.num_knots
+    assert t.shape == ((n - 1) * num + endpoint,)
+    got = js.sample_uniform(s, num, endpoint)
+    # The reference recomputes τ = (t − t_i)/h_i from the rounded times; the grid uses j/M.
+    assert rel_err(got, reference(s, t)) < 1e-12
+    blocked = _fast.sample_value(s, num, endpoint, block=50)  # several segments per block
+    assert rel_err(blocked, got) < 1e-14
+
+
+def test_sample_uniform_into_donated_buffer():
+    s, _ = euclidean_spline(6, n=5)
+    want = js.sample_uniform(s, 10)
+    buf = jnp.zeros_like(want)
+    got = js.sample_uniform(s, 10, out=buf)
+    assert rel_err(got, want) == 0.0
+    again = js.sample_uniform(s, 10, out=got)  # streaming: the previous result is the buffer
+    assert rel_err(again, want) == 0.0
+    with pytest.raises(ValueError, match="out"):
+        js.sample_uniform(s, 11, out=jnp.zeros_like(want))
+    with pytest.raises(ValueError, match="num_per_segment"):
+        js.sample_uniform(s, 0)
+
+
+@pytest.mark.parametrize("name", ["jaxspline._fast", "jaxspline._knots", "jaxspline._sharding"])
+def test_docstring_examples(name):
+    import doctest
+    import importlib
+
+    module = importlib.import_module(name)
+    result = doctest.testmod(module, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    assert result.failed == 0 and result.attempted > 0
