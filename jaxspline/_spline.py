@@ -21,7 +21,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import _taylor
+from . import _fast, _taylor
+from ._knots import segment_index
 from ._smoothing import Smoothing
 from ._smoothing import smoothing as _make_smoothing
 from ._two_step import left_component, right_component, segment_point
@@ -125,12 +126,10 @@ class Spline:
         """
         t = jnp.asarray(t, dtype=self.dtype)
         times = self.times
-        n = times.shape[0]
         if self.extrapolate == "clamp":
             t = jnp.clip(t, times[0], times[-1])
-        # "scan_unrolled" measured 4x faster than the default "scan" on CPU for 1e6 queries.
-        pos = jnp.searchsorted(times, t, side="right", method="scan_unrolled")
-        idx = jnp.clip(pos - 1, 0, n - 2)
+        # = clip(searchsorted(times, t, "right") − 1, 0, n − 2), O(1) per query (_knots.py).
+        idx = segment_index(times, t)
         t0 = times[idx]
         h = times[idx + 1] - t0
         tau = (t - t0) / h
@@ -185,6 +184,8 @@ class Spline:
         return jax.tree.map(reshape, left), jax.tree.map(reshape, right)
 
     def _value(self, t):
+        if _fast.routes(self.manifold):  # structure-of-arrays kernels, same values (_fast.py)
+            return _fast.fast_value(self, t)
         shape = t.shape
         idx, tau, h = self.locate(t.reshape(-1))
         p0, d0, p1, d1 = self._frames(idx)
