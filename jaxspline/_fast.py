@@ -11,7 +11,9 @@ the data layout and the knot search differ. On XLA's CPU backend the layout deci
   point, each component of a velocity, the four quaternion components, ...) and run the same
   formulas on 1-D arrays of length N, which fuse into a few vectorised loops. Measured on the
   2-core CPU of benchmarks/README.md (10^6 random queries, 101 knots, float64): R^3 about
-  2.5x and SO3 about 4x faster than the generic layout.
+  2.3x and SO3 about 3x faster than the generic layout. On SO3 the sines and cosines come
+  from a vectorisable polynomial :func:`_sincos` (XLA:CPU calls ``sin``/``cos`` element by
+  element), accurate to ~1 ulp.
 * **Knot search** by a bucket table (:func:`jaxspline._knots.segment_index`), O(1) per query.
 * **Uniform grids** (:func:`sample_uniform`): many points per segment, τ on a fixed grid, no
   knot search and no gathers: one broadcast loop over (segment, τ) whose cost is close to that
@@ -34,7 +36,15 @@ import jax
 import jax.numpy as jnp
 
 from ._knots import segment_index
-from ._numerics import atan2_sqrt_ratio, cos_sqrt, sinc_sqrt
+from ._numerics import (
+    _ATAN_SERIES,
+    _COS_SERIES,
+    _SINC_SERIES,
+    _horner,
+    cos_sqrt,
+    eps_sq,
+    sinc_sqrt,
+)
 from ._two_step import segment_point
 from .manifolds._euclidean import Euclidean
 from .manifolds._so3 import SO3, matrix_to_quaternion
@@ -102,9 +112,82 @@ def _euclidean_kernel(manifold, phi, p0, d0, p1, d1, h, tau):
     return out
 
 
+# --- vectorisable sin/cos (float64) ---
+# XLA's CPU backend evaluates jnp.sin / jnp.cos / jnp.arctan element by element (~15-20 ns
+# each in float64, against ~1 ns for exp, which it vectorises); they were ~80% of the SO3
+# kernel. _sincos computes both from one range reduction with fdlibm's polynomial kernels in
+# plain multiply-adds, which XLA vectorises: |error| <= ~2 ulp for |x| < 2^19 π/2 (the
+# reduction by π/2 in three parts is exact there; beyond, accuracy degrades gracefully).
+_PIO2 = (1.57079632673412561417e00, 6.07710050630396597660e-11, 2.02226624871116645580e-21)
+_SIN = (-1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04,
+        2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10)
+_COS = (4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05,
+        -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11)
+
+
+def _poly(z, coefficients):
+    out = jnp.full_like(z, coefficients[-1])
+    for c in coefficients[-2::-1]:
+        out = out * z + c
+    return out
+
+
+@jax.custom_jvp
+def _sincos(x):
+    """(sin x, cos x) for float64 x, vectorisable (see above)."""
+    k = jnp.round(x * (2.0 / jnp.pi))
+    r = ((x - k * _PIO2[0]) - k * _PIO2[1]) - k * _PIO2[2]
+    z = r * r
+    s = r + (r * z) * _poly(z, _SIN)
+    c = (1.0 - 0.5 * z) + (z * z) * _poly(z, _COS)
+    q = jnp.bitwise_and(k.astype(jnp.int32), 3)
+    sin = jnp.where(q == 0, s, jnp.where(q == 1, c, jnp.where(q == 2, -s, -c)))
+    cos = jnp.where(q == 0, c, jnp.where(q == 1, -s, jnp.where(q == 2, -c, s)))
+    # Division by an exact 1 that XLA cannot fold (x·0 + 1 is not simplified for floats): a
+    # divide counts as "expensive" in XLA's fusion heuristics, which then duplicates less of
+    # the polynomial into the consumers (measured ~20% faster SO3 kernel on CPU).
+    one = x * 0.0 + 1.0
+    return sin / one, cos / one
+
+
+@_sincos.defjvp
+def _sincos_jvp(primals, tangents):
+    (x,), (dx,) = primals, tangents
+    sin, cos = _sincos(x)
+    return (sin, cos), (cos * dx, -sin * dx)
+
+
+def _cos_sinc_sqrt(x2):
+    """(cos √x, sin √x / √x): :func:`~jaxspline._numerics.cos_sqrt` and ``sinc_sqrt`` (same
+    thresholds and Taylor branches) from one square root and one :func:`_sincos`."""
+    if x2.dtype != jnp.float64:
+        return cos_sqrt(x2), sinc_sqrt(x2)
+    small = x2 < eps_sq(x2, "cancel")
+    safe = jnp.where(small, 1.0, x2)
+    root = jnp.sqrt(safe)
+    sin, cos = _sincos(root)
+    return (jnp.where(small, _horner(x2, _COS_SERIES), cos),
+            jnp.where(small, _horner(x2, _SINC_SERIES), sin / root))
+
+
+def _atan2_sqrt_ratio(y2, x):
+    """:func:`~jaxspline._numerics.atan2_sqrt_ratio` (y2 >= 0, x >= 0) with one arctan2
+    instead of an arctan and an arctan2: the Taylor branch only where y2/x² is tiny."""
+    narrow = y2 < x * x
+    x_safe = jnp.where(narrow, x, 1.0)
+    u = jnp.where(narrow, y2 / (x_safe * x_safe), 0.0)
+    tiny = narrow & (u < eps_sq(u, "cancel"))
+    degenerate = ~narrow & (y2 <= 0)
+    plain = tiny | degenerate
+    root = jnp.sqrt(jnp.where(plain, 1.0, y2))
+    general = jnp.arctan2(root, jnp.where(plain, 1.0, x)) / root
+    return jnp.where(tiny, _horner(u, _ATAN_SERIES) / x_safe,
+                     jnp.where(degenerate, 0.0, general))
+
+
 # --- SO(3) in unit quaternions ---
-# The same formulas, in the same order, as quaternion_multiply / quaternion_exp / quaternion_log
-# of manifolds/_so3.py, on tuples of arrays.
+# The same formulas as quaternion_multiply / quaternion_exp / quaternion_log of
+# manifolds/_so3.py, on tuples of arrays (the trigonometric parts as above).
 def _qmul(a, b):
     aw, ax, ay, az = a
     bw, bx, by, bz = b
@@ -124,14 +207,15 @@ def _qconj(q):
 def _qexp(v):
     vx, vy, vz = v
     quarter = 0.25 * (vx * vx + vy * vy + vz * vz)
-    s = 0.5 * sinc_sqrt(quarter)
-    return (cos_sqrt(quarter), s * vx, s * vy, s * vz)
+    cos, sinc = _cos_sinc_sqrt(quarter)
+    s = 0.5 * sinc
+    return (cos, s * vx, s * vy, s * vz)
 
 
 def _qlog(q):
     sign = jnp.where(q[0] < 0, -1.0, 1.0).astype(q[0].dtype)
     w, x, y, z = (sign * c for c in q)
-    ratio2 = 2.0 * atan2_sqrt_ratio(x * x + y * y + z * z, w)
+    ratio2 = 2.0 * _atan2_sqrt_ratio(x * x + y * y + z * z, w)
     return (ratio2 * x, ratio2 * y, ratio2 * z)
 
 
@@ -216,18 +300,25 @@ def _blocked(fn, total: int, block: int, out, offset_scale: int = 1):
 
 
 # --- random queries ---
-def _query_values(spline, tf):
-    """Values at the 1-D query times ``tf``, in one piece."""
+def _query_columns(spline, tf):
+    """Kernel manifolds: the output columns (1-D arrays) at the 1-D query times ``tf``."""
     idx, tau, h = _locate(spline, tf)
     man, phi = spline.manifold, spline.smoothing
+    pts, ders = _soa_frames(spline)
+    nxt = idx + 1
+    p0 = [c[idx] for c in pts]
+    p1 = [c[nxt] for c in pts]
+    d0 = tuple([c[idx] for c in d] for d in ders)
+    d1 = tuple([c[nxt] for c in d] for d in ders)
+    return _kernel(man)(man, phi, p0, d0, p1, d1, h, tau)
+
+
+def _query_values(spline, tf):
+    """Values at the 1-D query times ``tf``, in one piece."""
+    man, phi = spline.manifold, spline.smoothing
     if has_kernel(man):
-        pts, ders = _soa_frames(spline)
-        nxt = idx + 1
-        p0 = [c[idx] for c in pts]
-        p1 = [c[nxt] for c in pts]
-        d0 = tuple([c[idx] for c in d] for d in ders)
-        d1 = tuple([c[nxt] for c in d] for d in ders)
-        return _assemble(man, _kernel(man)(man, phi, p0, d0, p1, d1, h, tau))
+        return _assemble(man, _query_columns(spline, tf))
+    idx, tau, h = _locate(spline, tf)
     p0 = jax.tree.map(lambda x: x[idx], spline.points)
     p1 = jax.tree.map(lambda x: x[idx + 1], spline.points)
     d0 = tuple(jax.tree.map(lambda x: x[idx], d) for d in spline.derivatives)
@@ -237,12 +328,28 @@ def _query_values(spline, tf):
 
 def fast_value(spline, t, block: int = BLOCK):
     """``spline(t)`` for an array ``t``, in blocks of ``block`` queries (traceable; no jit of
-    its own). Temporaries are O(block); the output is written in place."""
+    its own). Temporaries are O(block); the output is written in place.
+
+    On SO3 each block writes its output *columns* into per-column buffers and the columns are
+    interleaved into ``(N, *point_shape)`` once, after the loop: a stack inside the block
+    makes XLA recompute the whole kernel once per output component (its concatenate fusion
+    evaluates each output element separately; measured 1.3-1.5x slower)."""
     shape = t.shape
     tf = t.reshape(-1)
     total = tf.shape[0]
+    man = spline.manifold
     if total <= block:
         out = _query_values(spline, tf)
+    elif isinstance(man, SO3):  # (R^d: a coordinate needs only its own inputs; stack inside)
+        spec = jax.eval_shape(lambda x: _query_columns(spline, x), tf[:1])
+        spec = [jax.ShapeDtypeStruct((total,), c.dtype) for c in spec]
+        cols = _blocked(
+            lambda start, size: _query_columns(
+                spline, jax.lax.dynamic_slice_in_dim(tf, start, size)
+            ),
+            total, block, _zeros(spec),
+        )
+        out = _assemble(man, cols)
     else:
         spec = jax.eval_shape(lambda x: _query_values(spline, x), tf[:1])
         spec = jax.tree.map(lambda s: jax.ShapeDtypeStruct((total, *s.shape[1:]), s.dtype), spec)

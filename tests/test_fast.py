@@ -115,6 +115,24 @@ def test_segment_index_shapes_vmap_and_grad():
     assert np.all(np.isfinite(np.asarray(g)))
 
 
+def test_vectorised_sincos_and_atan2_ratio():
+    rng = np.random.default_rng(11)
+    x = np.concatenate([rng.uniform(-20, 20, 20000), np.linspace(-1e5, 1e5, 2001),
+                        [0.0, 1e-300, -1e-300, np.pi / 4, np.pi / 2, np.pi, 3e6]])
+    s, c = jax.jit(_fast._sincos)(jnp.asarray(x))
+    assert np.max(np.abs(np.asarray(s) - np.sin(x))) <= 4.5e-16  # ~2 ulp of 1
+    assert np.max(np.abs(np.asarray(c) - np.cos(x))) <= 4.5e-16
+    ds = jax.vmap(jax.grad(lambda v: _fast._sincos(v)[0]))(jnp.asarray(x[:50]))
+    np.testing.assert_allclose(np.asarray(ds), np.cos(x[:50]), rtol=0, atol=1e-15)
+    # The single-arctan2 log ratio agrees with the library's two-branch one.
+    from jaxspline._numerics import atan2_sqrt_ratio
+    y2 = np.concatenate([rng.uniform(0, 2, 1000) ** 4, [0.0, 1e-30, 1.0]])
+    w = np.concatenate([rng.uniform(0, 1, 1000), [0.0, 1.0, 0.0]])
+    got = _fast._atan2_sqrt_ratio(jnp.asarray(y2), jnp.asarray(w))
+    want = atan2_sqrt_ratio(jnp.asarray(y2), jnp.asarray(w))
+    np.testing.assert_allclose(np.asarray(got), np.asarray(want), rtol=2e-15, atol=0)
+
+
 # --- random queries ---
 @pytest.mark.parametrize("d,k,m", [(1, 1, 1), (3, 1, 2), (3, 2, 3), (2, 3, 4), (3, 0, 2)])
 @pytest.mark.parametrize("extrapolate", ["extend", "clamp"])
