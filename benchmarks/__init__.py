@@ -1,0 +1,16 @@
+"""jaxspline's benchmark suite: every comparison side by side in one process.
+
+Run ``python -m benchmarks`` from the repository root (``--smoke`` for tiny sizes, as CI does;
+``--out DIR`` for the JSON; ``--only TOPIC,...`` for a subset). Each topic module has a
+``run(config) -> list[Row]``; :mod:`benchmarks.__main__` prints one Markdown table and writes
+``DIR/benchmarks.json`` with the machine description. Results of a full run and the targets
+are in benchmarks/README.md.
+
+Topics (modules): ``decasteljau`` (two-step vs generalized de Casteljau, m = 1..6),
+``euclidean`` (R^3 vs scipy CubicHermiteSpline / BPoly.from_derivatives), ``rotations`` (SO3 vs
+scipy RotationSpline / Slerp and the ``splines`` package), ``grid`` (uniform-grid sampling vs a
+memory-bandwidth roofline), ``batched`` (10^4 SE3 trajectories x 10^3 samples, sharded
+evaluation), ``memory`` (10^7 points in bounded memory), ``compile`` (jit compile times).
+"""
+
+TOPICS = ("decasteljau", "euclidean", "rotations", "grid", "batched", "memory", "compile")

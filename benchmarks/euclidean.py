@@ -1,0 +1,88 @@
+"""R^3, random query times on a 101-knot spline, float64: jaxspline vs scipy.
+
+* ``scipy.interpolate.CubicHermiteSpline(times, points, velocities)``: the C^1 cubic through
+  the same points and velocities (a cheaper curve than a C^2 two-step spline).
+* ``scipy.interpolate.BPoly.from_derivatives(times, [p, v, 0, ..., 0])``: the lowest-degree
+  (2m+1) piecewise polynomial with the same C^m conditions at the knots as the two-step
+  spline through 1-frames (s = p, s' = v, s^(j) = 0 for 2 <= j <= m).
+
+jaxspline is timed through the public ``spline(t)`` (R^d runs on the structure-of-arrays
+kernel and the bucket knot search of jaxspline/_fast.py and _knots.py). For context, the
+generic layout (``searchsorted`` + frames gathered as (N, 3) rows + ``vmap`` of the
+single-point engine, i.e. the evaluation before the fast path) is timed too.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from scipy.interpolate import BPoly, CubicHermiteSpline
+
+import jaxspline as js
+from jaxspline._two_step import segment_point
+
+from ._common import Config, Row, knot_times, median, ratio_median, side_by_side
+
+
+def generic_engine(spline, t):
+    """The evaluation before the fast path: searchsorted, (N, d) row gathers, vmap."""
+    times = spline.times
+    idx = jnp.clip(jnp.searchsorted(times, t, side="right", method="scan_unrolled") - 1,
+                   0, times.shape[0] - 2)
+    t0 = times[idx]
+    h = times[idx + 1] - t0
+    tau = (t - t0) / h
+    p0, p1 = spline.points[idx], spline.points[idx + 1]
+    d0 = tuple(d[idx] for d in spline.derivatives)
+    d1 = tuple(d[idx + 1] for d in spline.derivatives)
+    man, phi = spline.manifold, spline.smoothing
+    return jax.vmap(lambda *a: segment_point(man, phi, *a))(p0, d0, p1, d1, h, tau)
+
+
+def run(cfg: Config) -> list[Row]:
+    rng = np.random.default_rng(1)
+    n_knots, n = 101, cfg.size(10**6, 10**4)
+    times = knot_times(rng, n_knots)
+    points, vel = rng.normal(size=(n_knots, 3)), rng.normal(size=(n_knots, 3))
+    tq = rng.uniform(times[0], times[-1], n)
+    tj = jnp.asarray(tq)
+    splines = {m: js.interpolate(times, points, vel, m=m) for m in (2, 4)}
+    call = jax.jit(lambda s, t: s(t))
+    generic = jax.jit(generic_engine)
+    chs = CubicHermiteSpline(times, points, vel)
+
+    def bpoly(m):
+        y = np.concatenate([points[:, None], vel[:, None], np.zeros((n_knots, m - 1, 3))], 1)
+        return BPoly.from_derivatives(times, y)
+
+    bp = {m: bpoly(m) for m in (2, 4)}
+    # Same curves: the BPoly is a different interpolant, but both meet the C^m conditions.
+    for m in (2, 4):
+        s = splines[m]
+        err = np.max(np.abs(np.asarray(s(jnp.asarray(times))) - points))
+        assert err < 1e-12, err
+    fns = {
+        "js2": lambda: call(splines[2], tj),
+        "js4": lambda: call(splines[4], tj),
+        "generic2": lambda: generic(splines[2], tj),
+        "chs": lambda: chs(tq),
+        "bp2": lambda: bp[2](tq),
+        "bp4": lambda: bp[4](tq),
+    }
+    t = side_by_side(fns, cfg.reps)
+    topic = "R^3 random queries (101 knots)"
+
+    def row(name, ours, base, baseline, target=None, note=""):
+        return Row(topic=topic, name=name, n=n, ours=median(t[ours]), base=median(t[base]),
+                   baseline=baseline, target=target, note=note,
+                   extra={"per_round_ratio": ratio_median(t[base], t[ours]),
+                          "times_ours": t[ours], "times_base": t[base]})
+
+    return [
+        row("C^2 (m=2) spline(t)", "js2", "chs", "scipy CubicHermiteSpline (C^1)", 2.0),
+        row("C^2 (m=2) spline(t)", "js2", "bp2", "scipy BPoly.from_derivatives, C^2", 10.0),
+        row("C^4 (m=4) spline(t)", "js4", "bp4", "scipy BPoly.from_derivatives, C^4"),
+        row("C^2 generic layout (rows+vmap)", "generic2", "chs",
+            "scipy CubicHermiteSpline (C^1)", note="the evaluation before the fast path"),
+    ]
