@@ -313,6 +313,24 @@ def _query_columns(spline, tf):
     return _kernel(man)(man, phi, p0, d0, p1, d1, h, tau)
 
 
+#: Blocks per super-block on SO3: columns of SUPER · BLOCK queries are written by the inner
+#: blocks into per-component buffers (2 MiB), then interleaved into the output at once.
+SUPER = 16
+
+
+def _columns_blocked(spline, tf, block):
+    """The output columns at ``tf``, computed in blocks into per-component buffers."""
+    total = tf.shape[0]
+    if total <= block:
+        return _query_columns(spline, tf)
+    spec = jax.eval_shape(lambda x: _query_columns(spline, x), tf[:1])
+    spec = [jax.ShapeDtypeStruct((total,), c.dtype) for c in spec]
+    return _blocked(
+        lambda start, size: _query_columns(spline, jax.lax.dynamic_slice_in_dim(tf, start, size)),
+        total, block, _zeros(spec),
+    )
+
+
 def _query_values(spline, tf):
     """Values at the 1-D query times ``tf``, in one piece."""
     man, phi = spline.manifold, spline.smoothing
@@ -330,10 +348,11 @@ def fast_value(spline, t, block: int = BLOCK):
     """``spline(t)`` for an array ``t``, in blocks of ``block`` queries (traceable; no jit of
     its own). Temporaries are O(block); the output is written in place.
 
-    On SO3 each block writes its output *columns* into per-column buffers and the columns are
-    interleaved into ``(N, *point_shape)`` once, after the loop: a stack inside the block
-    makes XLA recompute the whole kernel once per output component (its concatenate fusion
-    evaluates each output element separately; measured 1.3-1.5x slower)."""
+    On SO3 each block writes its output *columns* into per-component buffers, and the columns
+    of :data:`SUPER` blocks are interleaved into ``(N, *point_shape)`` together, after their
+    loop: a stack inside the block makes XLA recompute the whole kernel once per output
+    component (its concatenate fusion evaluates each output element separately; measured
+    1.3-1.5x slower)."""
     shape = t.shape
     tf = t.reshape(-1)
     total = tf.shape[0]
@@ -341,15 +360,17 @@ def fast_value(spline, t, block: int = BLOCK):
     if total <= block:
         out = _query_values(spline, tf)
     elif isinstance(man, SO3):  # (R^d: a coordinate needs only its own inputs; stack inside)
-        spec = jax.eval_shape(lambda x: _query_columns(spline, x), tf[:1])
-        spec = [jax.ShapeDtypeStruct((total,), c.dtype) for c in spec]
-        cols = _blocked(
-            lambda start, size: _query_columns(
-                spline, jax.lax.dynamic_slice_in_dim(tf, start, size)
-            ),
-            total, block, _zeros(spec),
-        )
-        out = _assemble(man, cols)
+        sup = SUPER * block
+        if total <= sup:
+            out = _assemble(man, _columns_blocked(spline, tf, block))
+        else:
+            spec = jax.eval_shape(lambda x: _query_values(spline, x), tf[:1])
+            spec = jax.ShapeDtypeStruct((total, *spec.shape[1:]), spec.dtype)
+            out = _blocked(
+                lambda start, size: _assemble(man, _columns_blocked(
+                    spline, jax.lax.dynamic_slice_in_dim(tf, start, size), block)),
+                total, sup, _zeros(spec),
+            )
     else:
         spec = jax.eval_shape(lambda x: _query_values(spline, x), tf[:1])
         spec = jax.tree.map(lambda s: jax.ShapeDtypeStruct((total, *s.shape[1:]), s.dtype), spec)
@@ -434,6 +455,27 @@ def uniform_times(spline, num_per_segment: int, endpoint: bool = True):
     return jnp.concatenate([grid, times[-1:]]) if endpoint else grid
 
 
+def _rows_columns(spline, start, rows, tau):
+    """Kernel manifolds: the output columns ``(rows · M,)`` on segments start..start+rows−1.
+
+    Flat (rows · M,) columns, not (rows, 1) against (1, M): with 2-D broadcasts XLA's CPU
+    fusion recomputes the transcendental parts per consumer (measured 15-30x slower for SO3
+    with 40 rows per block)."""
+    man, phi = spline.manifold, spline.smoothing
+    num = tau.shape[0]
+    cut = lambda x, off: jax.lax.dynamic_slice_in_dim(x, start + off, rows)  # noqa: E731
+    flat = lambda x: jnp.broadcast_to(x[:, None], (rows, num)).reshape(-1)  # noqa: E731
+    h = cut(spline.times, 1) - cut(spline.times, 0)
+    pts, ders = _soa_frames(spline)
+    col = lambda c, off: flat(cut(c, off))  # noqa: E731
+    return _kernel(man)(
+        man, phi,
+        [col(c, 0) for c in pts], tuple([col(c, 0) for c in d] for d in ders),
+        [col(c, 1) for c in pts], tuple([col(c, 1) for c in d] for d in ders),
+        flat(h), jnp.broadcast_to(tau[None, :], (rows, num)).reshape(-1),
+    )
+
+
 def _rows_values(spline, start, rows, tau):
     """Values on segments start..start+rows−1 at the shared grid ``tau`` (M,), flattened to
     ``(rows · M, *point_shape)``; ``rows`` static, ``start`` may be traced."""
@@ -455,19 +497,7 @@ def _rows_values(spline, start, rows, tau):
         grid = man.geodesic(left, right, phi(tt))
         return grid.reshape(rows * num, grid.shape[-1])
     if has_kernel(man):
-        # Flat (rows · M,) columns, not (rows, 1) against (1, M): with 2-D broadcasts XLA's
-        # CPU fusion recomputes the transcendental parts per consumer (measured 15-30x
-        # slower for SO3 with 40 rows per block).
-        flat = lambda x: jnp.broadcast_to(x[:, None], (rows, num)).reshape(-1)  # noqa: E731
-        pts, ders = _soa_frames(spline)
-        col = lambda c, off: flat(cut(c, off))  # noqa: E731
-        cols = _kernel(man)(
-            man, phi,
-            [col(c, 0) for c in pts], tuple([col(c, 0) for c in d] for d in ders),
-            [col(c, 1) for c in pts], tuple([col(c, 1) for c in d] for d in ders),
-            flat(h), jnp.broadcast_to(tau[None, :], (rows, num)).reshape(-1),
-        )
-        return _assemble(man, cols)  # (rows · M, *point_shape)
+        return _assemble(man, _rows_columns(spline, start, rows, tau))  # (rows · M, ...)
 
     def segment(p0, d0, p1, d1, hh):
         return jax.vmap(lambda tt: segment_point(man, phi, p0, d0, p1, d1, hh, tt))(tau)
@@ -503,8 +533,17 @@ def sample_value(spline, num_per_segment: int, endpoint: bool = True, block: int
     # R^d: the whole grid is one broadcast fusion (no intermediates), so no blocking.
     rows = nseg if isinstance(spline.manifold, Euclidean) else max(1, min(nseg, block // num))
     total = nseg * num + int(endpoint)
+    if isinstance(spline.manifold, SO3) and rows < nseg:
+        # Columns of all blocks into per-component buffers, interleaved once (see fast_value).
+        spec = [jax.ShapeDtypeStruct((nseg * num,), spline.dtype)] * len(
+            jax.eval_shape(lambda: _rows_columns(spline, 0, 1, tau)))
+        cols = _blocked(lambda start, size: _rows_columns(spline, start, size, tau),
+                        nseg, rows, _zeros(spec), num)
+        grid, rows = _assemble(spline.manifold, cols), nseg
+    else:
+        grid = None
     if rows == nseg:
-        grid = _rows_values(spline, 0, nseg, tau)
+        grid = _rows_values(spline, 0, nseg, tau) if grid is None else grid
         if not endpoint and out is None:
             return grid
         out = _zeros(_grid_spec(spline, num, endpoint)) if out is None else out

@@ -193,6 +193,16 @@ def test_query_shapes_blocks_and_empty():
         js.evaluate_chunked(s, t, chunk=0)
 
 
+@pytest.mark.parametrize("representation", ["quaternion", "matrix"])
+def test_so3_super_blocks(representation):
+    s, rng = so3_spline(12, n=20, representation=representation)
+    size = _fast.SUPER * _fast.BLOCK + 123  # two super-blocks, the second shifted back
+    t = rng.uniform(float(s.times[0]), float(s.times[-1]), size)
+    assert rel_err(js.fast_evaluate(s, t), reference(s, t)) < TOL
+    grid = _fast.sample_value(s, 50, True, block=200)  # several row blocks, column buffers
+    assert rel_err(grid, reference(s, js.uniform_times(s, 50))) < TOL
+
+
 def test_gradients_match_engine():
     s, rng = so3_spline(5, n=6, representation="quaternion")
     t = jnp.asarray(queries(rng, np.asarray(s.times), size=50))
