@@ -41,6 +41,7 @@ from ._numerics import (
     _COS_SERIES,
     _SINC_SERIES,
     _horner,
+    _series,
     cos_sqrt,
     eps_sq,
     sinc_sqrt,
@@ -166,8 +167,8 @@ def _cos_sinc_sqrt(x2):
     safe = jnp.where(small, 1.0, x2)
     root = jnp.sqrt(safe)
     sin, cos = _sincos(root)
-    return (jnp.where(small, _horner(x2, _COS_SERIES), cos),
-            jnp.where(small, _horner(x2, _SINC_SERIES), sin / root))
+    return (jnp.where(small, _series(small, x2, _COS_SERIES), cos),
+            jnp.where(small, _series(small, x2, _SINC_SERIES), sin / root))
 
 
 def _atan2_sqrt_ratio(y2, x):

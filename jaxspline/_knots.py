@@ -12,9 +12,12 @@ dependent gathers:
 2. ``table[b]`` = the number of interior knots t_1..t_{n−2} whose bucket is < b (a scatter-add
    and an exclusive cumulative sum, O(n + B)). By monotonicity, a knot in a bucket < bucket(t)
    is < t, so ``table[bucket(t)]`` never exceeds the answer (no rounding margin is needed).
-3. The index is then advanced while the next interior knot is <= t: one unrolled step, then a
-   ``lax.while_loop`` that runs only while some query still needs a step (it runs once, to
-   check, when every bucket holds at most one knot, as for roughly uniform knots).
+3. The index is then advanced by one step where the next interior knot is <= t. When every
+   bucket holds at most one knot (roughly uniform knots) that is the answer; otherwise (some
+   query still has its next knot <= t: clustered knots) a ``lax.cond`` takes the exact
+   ``searchsorted`` for all queries. A ``cond`` and not a ``while_loop`` because
+   ``checkify`` (``js.validate`` under ``vmap``) cannot transform a batched ``while_loop``;
+   under ``vmap`` with batched knots the ``cond`` becomes a ``select`` (both branches run).
 
 The result is an exact integer, so ``t_i``, h_i and τ computed from it are bitwise those of
 the ``searchsorted`` version. Measured on a 2-core CPU for 10^6 queries on 101 knots: about
@@ -72,5 +75,8 @@ def segment_index(times, t):
     def step(i):
         return i + (nxt[i] <= t).astype(jnp.int32)
 
+    def exact(i):
+        return jnp.clip(jnp.searchsorted(times, t, side="right") - 1, 0, n - 2).astype(i.dtype)
+
     i = step(table[bucket(t)])
-    return jax.lax.while_loop(lambda i: jnp.any(nxt[i] <= t), step, i)
+    return jax.lax.cond(jnp.any(nxt[i] <= t), exact, lambda i: i, i)

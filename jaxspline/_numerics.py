@@ -111,6 +111,14 @@ def _horner(x, coefficients):
     return out
 
 
+def _series(small, x2, coefficients):
+    """The Taylor branch, fed 0 where it is not selected (the second half of the double
+    ``where``): at a large θ² the polynomial overflows (x⁵ > 3e38 in float32 for θ > 4e3, a
+    rotation by many turns or a long segment), and the zero cotangent that ``where`` sends to
+    the unselected branch times that inf is a NaN gradient."""
+    return _horner(jnp.where(small, x2, 0.0), coefficients)
+
+
 _COS_SERIES = (1.0, -1.0 / 2, 1.0 / 24, -1.0 / 720, 1.0 / 40320, -1.0 / 3628800)
 _SINC_SERIES = (1.0, -1.0 / 6, 1.0 / 120, -1.0 / 5040, 1.0 / 362880, -1.0 / 39916800)
 _ATAN_SERIES = (1.0, -1.0 / 3, 1.0 / 5, -1.0 / 7, 1.0 / 9, -1.0 / 11, 1.0 / 13)
@@ -120,7 +128,7 @@ def cos_sqrt(x2):
     """cos √x for x ≥ 0 (i.e. cos θ as a function of θ² = x), smooth at 0 to every order."""
     small = x2 < eps_sq(x2, "cancel")
     safe = jnp.where(small, 1.0, x2)
-    return jnp.where(small, _horner(x2, _COS_SERIES), jnp.cos(jnp.sqrt(safe)))
+    return jnp.where(small, _series(small, x2, _COS_SERIES), jnp.cos(jnp.sqrt(safe)))
 
 
 def sinc_sqrt(x2):
@@ -128,7 +136,7 @@ def sinc_sqrt(x2):
     small = x2 < eps_sq(x2, "cancel")
     safe = jnp.where(small, 1.0, x2)
     root = jnp.sqrt(safe)
-    return jnp.where(small, _horner(x2, _SINC_SERIES), jnp.sin(root) / root)
+    return jnp.where(small, _series(small, x2, _SINC_SERIES), jnp.sin(root) / root)
 
 
 def atan_sqrt_ratio(x2):
@@ -136,7 +144,7 @@ def atan_sqrt_ratio(x2):
     small = x2 < eps_sq(x2, "cancel")
     safe = jnp.where(small, 1.0, x2)
     root = jnp.sqrt(safe)
-    return jnp.where(small, _horner(x2, _ATAN_SERIES), jnp.arctan(root) / root)
+    return jnp.where(small, _series(small, x2, _ATAN_SERIES), jnp.arctan(root) / root)
 
 
 def chord_angle_sq(a2, b2):
@@ -189,7 +197,7 @@ def one_minus_cos_over_sq_sqrt(x2):
     small = x2 < eps_sq(x2, "cancel")
     safe = jnp.where(small, 1.0, x2)
     half = 0.5 * jnp.sqrt(safe)
-    return jnp.where(small, _horner(x2, _VERSINE_SERIES), 2.0 * jnp.sin(half) ** 2 / safe)
+    return jnp.where(small, _series(small, x2, _VERSINE_SERIES), 2.0 * jnp.sin(half) ** 2 / safe)
 
 
 def x_minus_sin_over_cube_sqrt(x2):
@@ -199,7 +207,7 @@ def x_minus_sin_over_cube_sqrt(x2):
     safe = jnp.where(small, 1.0, x2)
     root = jnp.sqrt(safe)
     closed = (root - jnp.sin(root)) / (safe * root)
-    return jnp.where(small, _horner(x2, _X_MINUS_SIN_SERIES), closed)
+    return jnp.where(small, _series(small, x2, _X_MINUS_SIN_SERIES), closed)
 
 
 def half_cot_ratio_sqrt(x2):
@@ -210,7 +218,7 @@ def half_cot_ratio_sqrt(x2):
     safe = jnp.where(small, 1.0, x2)
     half = 0.5 * jnp.sqrt(safe)
     closed = (1.0 - half * jnp.cos(half) / jnp.sin(half)) / safe
-    return jnp.where(small, _horner(x2, _HALF_COT_SERIES), closed)
+    return jnp.where(small, _series(small, x2, _HALF_COT_SERIES), closed)
 
 
 def atan2_sqrt_ratio(y2, x):

@@ -489,7 +489,14 @@ def validate(spline: Spline) -> Spline:
     Returns the spline unchanged. Eagerly, a failed check raises ``ValueError``. Under
     tracing, the checks are ``checkify.check`` calls: wrap the function in
     ``checkify.checkify`` and call ``err.throw()`` (or inspect ``err.get()``); messages name
-    the condition and the knot, and under ``vmap`` checkify reports the batch element.
+    the condition and the knot. The checks: knot times strictly increasing, all data finite,
+    points on the manifold and velocities tangent (to ``default_atol`` of the dtype).
+
+    For a batch, put ``vmap`` outside ``checkify`` — ``jax.jit(jax.vmap(checkify.checkify(f)))``
+    — to get one message per failing batch element, each prefixed ``at mapped index b:``
+    (``checkify.checkify(jax.vmap(f))`` works too, but reports only the first failure
+    without its batch index). Evaluation can sit inside the checked function: the knot
+    search uses no ``while_loop``, which checkify cannot batch.
 
     >>> import jax, jax.numpy as jnp, jaxspline as js
     >>> from jax.experimental import checkify

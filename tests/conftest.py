@@ -17,7 +17,7 @@ settings.register_profile(
 )
 settings.register_profile(
     "thorough",
-    max_examples=2000,
+    max_examples=12000,
     deadline=None,
     suppress_health_check=[HealthCheck.too_slow],
 )

@@ -286,3 +286,35 @@ def test_property_interpolation_conditions(seed, n, d, k, extra, spread):
         # relative to the size of the j-th derivative the data induce on the shortest segment
         scale = max(1.0, np.max(np.abs(want)), np.max(np.abs(points)) / h_min**j)
         assert np.max(np.abs(got - want)) <= 1e-9 * scale, (j, np.max(np.abs(got - want)))
+
+
+def test_validate_names_the_batch_element_and_knot_under_jit_and_vmap():
+    """vmap of checkify: one message per failing batch element ("at mapped index b"), each
+    naming the condition and the knot; with per-element knot times and the evaluation inside
+    (the knot search has no while_loop, which checkify could not batch)."""
+    from jaxspline.manifolds import SO3, Sphere
+
+    def f(times, points, vel):
+        return js.validate(js.interpolate(times, points, vel, m=2, manifold=Sphere(2)))(
+            jnp.array([0.5, 1.5]))
+
+    good = jnp.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    times = jnp.array([[0.0, 1.0, 2.0], [0.0, 2.0, 1.0], [0.0, 1.0, 2.0], [0.0, 1.0, 2.0],
+                       [0.0, 1.0, 2.0]])
+    points = jnp.stack([good, good, good.at[1, 1].set(2.0), good, good.at[2, 2].set(jnp.nan)])
+    vel = jnp.zeros((5, 3, 3)).at[3, 0, 0].set(1.0)  # not tangent at (1, 0, 0)
+    err, out = jax.jit(jax.vmap(checkify.checkify(f)))(times, points, vel)
+    msg = err.get()
+    assert "at mapped index 1: `times` must be strictly increasing (knot 2)" in msg
+    assert "at mapped index 2: `points` must lie on Sphere(d=2) (knot 1)" in msg
+    assert "at mapped index 3: `velocities` must be tangent at their points (knot 0)" in msg
+    assert "at mapped index 4: `points` must be finite (knot 2)" in msg
+    assert "mapped index 0" not in msg and out.shape == (5, 2, 3)
+    # checkify of vmap (batched knots, evaluation inside) also works: the first failure
+    err, _ = checkify.checkify(jax.jit(jax.vmap(f)))(times, points, vel)
+    assert "must be" in err.get()
+    # a rotation that is not one, on SO3, under jit
+    g = lambda p: js.validate(js.interpolate(jnp.array([0.0, 1.0]), p, jnp.zeros((2, 3)),  # noqa: E731
+                                             manifold=SO3())).points
+    err, _ = checkify.checkify(jax.jit(g))(jnp.stack([jnp.eye(3), 1.01 * jnp.eye(3)]))
+    assert "`points` must lie on SO3" in err.get() and "(knot 1)" in err.get()

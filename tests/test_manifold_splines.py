@@ -81,7 +81,8 @@ def knot_report(times, points, vel, manifold, m):
 
 
 @pytest.mark.parametrize(
-    "name,m", [(name, 2) for name in MANIFOLDS] + [("so3", 3), ("sphere2", 4), ("se3", 3)]
+    # m = 3 on every manifold: tests/test_properties.py; edge inputs: tests/test_edge_matrix.py
+    "name,m", [(name, 2) for name in MANIFOLDS] + [("sphere2", 4)]
 )
 def test_theorems_4_1_4_2_at_every_knot(name, m):
     man = MANIFOLDS[name]
@@ -199,57 +200,6 @@ def test_sphere_fig3_example():
     peak = int(jnp.argmax(speed))
     assert 0.25 <= float(tq[peak]) <= 0.75  # the speed peaks in the middle part (Fig. 3)
     assert float(speed[peak]) > 1.2 * max(float(speed[0]), float(speed[-1]))
-
-
-# --- edge inputs: finite values and gradients -------------------------------------------
-
-
-def _edge_frames(name, dtype):
-    """Two-segment problems with a degenerate pair of consecutive frames."""
-    if name.startswith("sphere"):
-        man = Sphere(2)
-        p0 = jnp.array([1.0, 0.0, 0.0], dtype)
-        eps = {"sphere_identical": 0.0, "sphere_1e-7": 1e-7}[name]
-        p1 = jnp.array([np.cos(eps), np.sin(eps), 0.0], dtype)
-        p2 = jnp.array([0.0, 0.0, 1.0], dtype)
-        points = jnp.stack([p0, p1, p2])
-        vel = jnp.zeros_like(points)
-        return man, points, vel
-    man = SO3()
-    angle = {"zero_velocity": 0.7, "identical": 0.0, "near_1e-8": 1e-8,
-             "pi": np.pi, "pi_minus": np.pi - 1e-6}[name]
-    axis = jnp.array([0.0, 0.6, 0.8])
-    r0 = jnp.eye(3, dtype=dtype)
-    r1 = man.exp(r0, jnp.asarray(angle * axis, dtype))
-    r2 = man.exp(r1, jnp.asarray([0.3, -0.2, 0.1], dtype))
-    points = jnp.stack([r0, r1, r2])
-    vel = jnp.zeros((3, 3), dtype)
-    return man, points, vel
-
-
-EDGES = ["zero_velocity", "identical", "near_1e-8", "pi", "pi_minus",
-         "sphere_identical", "sphere_1e-7"]
-
-
-@pytest.mark.parametrize("dtype", [jnp.float32, jnp.float64])
-@pytest.mark.parametrize("name", EDGES)
-def test_edge_inputs_finite_values_and_gradients(name, dtype):
-    man, points, vel = _edge_frames(name, dtype)
-    times = jnp.array([0.0, 1.0, 2.0], dtype)
-    tq = jnp.concatenate([jnp.linspace(0.0, 2.0, 9, dtype=dtype), jnp.array([0.5], dtype)])
-
-    def loss(times, points, vel):
-        s = js.interpolate(times, points, vel, m=2, manifold=man)
-        return jnp.sum(s(tq) ** 2) + jnp.sum(s.velocity(tq) ** 2)
-
-    s = js.interpolate(times, points, vel, m=2, manifold=man)
-    out = s(tq)
-    assert np.all(np.isfinite(out))
-    assert float(jnp.max(jax.vmap(man.point_error)(out))) < (1e-5 if dtype == jnp.float32
-                                                             else 1e-12)
-    grads = jax.jit(jax.grad(loss, argnums=(0, 1, 2)))(times, points, vel)
-    for g in grads:
-        assert np.all(np.isfinite(g)), name
 
 
 @pytest.mark.parametrize("name", ["so3", "se3", "sphere2", "so3xr3"])

@@ -17,7 +17,8 @@ exp and log:
 * d = 2: closed forms, exp = [[cos θ, −sin θ], [sin θ, cos θ]] and
   log = atan2(R₁₀ − R₀₁, R₀₀ + R₁₁).
 * d = 3: the SO3 formulas (Rodrigues; the quaternion log), so SO(3) splines are SO3 splines.
-* d >= 4: exp is ``jax.scipy.linalg.expm``; log is :func:`log_orthogonal`, an inverse
+* d >= 4: exp is :func:`expm_skew` (scaling and squaring around ``jax.scipy.linalg.expm``,
+  accurate to ~θ·eps for a rotation by θ); log is :func:`log_orthogonal`, an inverse
   scaling-and-squaring logarithm built from matrix products and inverses only (no Schur,
   sqrtm, eig or eigh), so it is jit-able and differentiable on CPU and GPU.
 
@@ -41,7 +42,7 @@ from ._base import Array
 from ._lie import MatrixLieGroup, matmul, rotation_error
 from ._so3 import so3_exp, so3_log
 
-__all__ = ["SO", "log_orthogonal", "skew_pairs"]
+__all__ = ["SO", "expm_skew", "log_orthogonal", "skew_pairs"]
 
 # Parameters of log_orthogonal (see its docstring for how they were chosen).
 _ROOTS = 4  # square roots: angles ≤ π/16 before the Cayley series
@@ -86,6 +87,31 @@ def _newton_polar_step(x):
 
 def _polar(x, iterations):
     return lax.fori_loop(0, iterations, lambda _, y: _newton_polar_step(y)[0], x)
+
+
+#: squarings of :func:`expm_skew`: rotation angles up to 0.5 · 2^40 ≈ 5e11 rad
+_MAX_SQUARINGS = 40
+
+
+def expm_skew(a: Array) -> Array:
+    """exp of a (d, d) skew-symmetric matrix: exp(a) = exp(a / 2^k)^(2^k) with ‖a / 2^k‖₁ <= 1/2.
+
+    ``jax.scipy.linalg.expm`` alone is inaccurate for skew matrices of moderate norm (measured:
+    1.7e-11 for a plane rotation by 15.8 rad, 6e-11 at 63 rad, in float64) and returns NaN
+    beyond ‖a‖₁ ≈ 3.5e5 (its 16 squarings); here its Padé approximant only sees norms <= 1/2
+    and the squarings are a fixed loop of 40 masked steps (angles up to 5e11 rad), so the
+    error is ~θ·eps for a rotation by θ (2e-15 at 15.8 rad, 1e-14 at 63, 2e-10 at 1e6): the
+    conditioning of the problem. Fixed iterations: jit-, vmap-, grad- and checkify-friendly.
+    """
+    norm = jnp.max(jnp.sum(jnp.abs(a), axis=-2))
+    k = jnp.maximum(0.0, jnp.ceil(jnp.log2(jnp.maximum(norm, 1e-300) / 0.5)))
+    k = jnp.minimum(k, _MAX_SQUARINGS)
+    x = jax.scipy.linalg.expm(a * jnp.exp2(-k), max_squarings=0)
+
+    def square(i, x):
+        return jnp.where(i < k, x @ x, x)
+
+    return lax.fori_loop(0, _MAX_SQUARINGS, square, x)
 
 
 @functools.partial(jax.jit, static_argnames=("return_margin",))
@@ -232,7 +258,7 @@ class SO(MatrixLieGroup):
             return jnp.stack([jnp.stack([c, -s]), jnp.stack([s, c])])
         if self.d == 3:
             return so3_exp(xi)
-        return jax.scipy.linalg.expm(self.hat(xi))
+        return expm_skew(self.hat(xi))
 
     def group_log(self, g):
         if self.d == 2:
