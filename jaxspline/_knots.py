@@ -17,7 +17,8 @@ dependent gathers:
    query still has its next knot <= t: clustered knots) a ``lax.cond`` takes the exact
    ``searchsorted`` for all queries. A ``cond`` and not a ``while_loop`` because
    ``checkify`` (``js.validate`` under ``vmap``) cannot transform a batched ``while_loop``;
-   under ``vmap`` with batched knots the ``cond`` becomes a ``select`` (both branches run).
+   under ``vmap`` (a batched predicate) the ``cond`` becomes a ``select``, so both branches
+   run there.
 
 The result is an exact integer, so ``t_i``, h_i and τ computed from it are bitwise those of
 the ``searchsorted`` version. Measured on a 2-core CPU for 10^6 queries on 101 knots: about

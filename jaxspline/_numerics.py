@@ -113,8 +113,8 @@ def _horner(x, coefficients):
 
 def _series(small, x2, coefficients):
     """The Taylor branch, fed 0 where it is not selected (the second half of the double
-    ``where``): at a large θ² the polynomial overflows (x⁵ > 3e38 in float32 for θ > 4e3, a
-    rotation by many turns or a long segment), and the zero cotangent that ``where`` sends to
+    ``where``): at a large θ² the polynomial overflows (float32 beyond θ ~ 4e4: a component
+    rotating for a long segment), and the zero cotangent that ``where`` sends to
     the unselected branch times that inf is a NaN gradient."""
     return _horner(jnp.where(small, x2, 0.0), coefficients)
 
