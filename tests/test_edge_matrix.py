@@ -367,10 +367,12 @@ C = {"knot values": 20.0, "knot velocities": 100.0, "on_manifold": 50.0, "refere
 
 
 #: Open defect (2026-12-15): SE3 in float32, a segment of h = 1e6 (components rotating ~1e6
-#: rad): the gradient of a loss of *velocities* is NaN at τ = 1/2 and 3/4 (values, their
-#: gradients and everything else are finite; float64 is finite). Not yet located: the θ²
-#: coefficient functions and SE3 exp have finite first derivatives there.
-KNOWN_NONFINITE = {("se3", "float32"): [("grads", "long")]}
+#: rad): the gradient of a loss of *velocities* is NaN at τ = 1/2 and 3/4, and so the tune
+#: step's acceleration-energy gradient is non-finite (tune stops with status 3 and returns
+#: the last finite iterate, as documented); values and everything else are finite, float64
+#: is finite. Not yet located: the θ² coefficient functions and SE3 exp have finite first
+#: derivatives there.
+KNOWN_NONFINITE = {("se3", "float32"): [("grads", "long"), ("tune status 3", "long")]}
 
 
 def _cut_locus(name, dtype):
@@ -411,11 +413,13 @@ def test_edge_matrix(name, dtype):
     # below, which must keep failing until it is fixed, then leave this list)
     bad = sorted({(key, names[c]) for key, tree in out.items() for leaf in jax.tree.leaves(tree)
                   for c in np.flatnonzero(~np.isfinite(leaf).reshape(n, -1).all(1))})
-    known = KNOWN_NONFINITE.get((name, dtype), [])
+    known = [k for k in KNOWN_NONFINITE.get((name, dtype), []) if k[0] != "tune status 3"]
     assert bad == known, f"non-finite outputs (function, case): {bad}; known: {known}"
 
     # 2. one tuning step: finite, never worse, knot times still increasing
-    assert np.all(out["tune_status"] != 3), "tune met a non-finite objective or gradient"
+    stopped = [("tune status 3", names[c]) for c in np.flatnonzero(out["tune_status"] == 3)]
+    known = [k for k in KNOWN_NONFINITE.get((name, dtype), []) if k[0] == "tune status 3"]
+    assert stopped == known, f"tune met a non-finite objective or gradient: {stopped}"
     loss = out["tune_loss"]
     assert np.all(loss[:, -1] <= loss[:, 0]), [names[c] for c in np.flatnonzero(
         loss[:, -1] > loss[:, 0])]
