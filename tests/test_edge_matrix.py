@@ -266,11 +266,7 @@ def _per_case_max(tree, n):
     return np.max(np.stack([np.abs(x).reshape(n, -1).max(1) for x in _leaves(tree)]), 0)
 
 
-def _diff(a, b, n):
-    return _per_case_max(jax.tree.map(lambda x, y: np.asarray(x, np.float64) - y, a, b), n)
-
-
-def _as_rotation_matrices(name, values):
+def _rotations(name, values):
     """Quaternion values as rotation matrices (the reference's representation)."""
     if name == "so3_quat":
         return np.asarray(quaternion_to_matrix(jnp.asarray(values, jnp.float64)))
@@ -383,10 +379,6 @@ def _cut_locus(name, dtype):
     return set(CUT_LOCUS)
 
 
-def _rotations(name, tree):
-    return _as_rotation_matrices(name, tree) if name == "so3_quat" else tree
-
-
 def _ratio(err, eps, kappa, scale):
     return err / (eps * kappa * scale)
 
@@ -455,9 +447,9 @@ def test_edge_matrix(name, dtype):
             RATIOS
     else:
         for key in ("value", "velocity"):
-            a, b = _rotations(name, out[key]), _rotations(name, ref[key])
-            if key == "velocity":
-                a, b = out[key], ref[key]
+            a, b = out[key], ref[key]
+            if key == "value":
+                a, b = _rotations(name, a), _rotations(name, b)
             r = _ratio(_query_err(a, b, n), eps, kappa, _query_scale(b, n))
             assert _record(name, dtype, f"{key} vs float64", r, names, ~cut) <= C["float32"], \
                 RATIOS
