@@ -4,6 +4,9 @@ Implements Jakubiak, Silva Leite & Rodrigues, "A two-step algorithm of smooth sp
 generation on Riemannian manifolds", J. Comput. Appl. Math. 194 (2006) 177–191.
 """
 
+from importlib.metadata import PackageNotFoundError as _PackageNotFoundError
+from importlib.metadata import version as _version
+
 from ._fast import evaluate_chunked as evaluate_chunked
 from ._fast import fast_evaluate as fast_evaluate
 from ._fast import sample_uniform as sample_uniform
@@ -37,7 +40,11 @@ from .manifolds import Manifold as Manifold
 from .manifolds import Product as Product
 from .manifolds import Sphere as Sphere
 
-__version__ = "0.1.0"
+try:  # the version lives in pyproject.toml only ([project] version)
+    __version__ = _version("jaxspline")
+except _PackageNotFoundError:  # not installed (e.g. imported from a source checkout)
+    __version__ = "0+unknown"
+del _PackageNotFoundError, _version
 
 __all__ = [
     "SE3",
