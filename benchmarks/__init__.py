@@ -8,9 +8,12 @@ are in benchmarks/README.md.
 
 Topics (modules): ``decasteljau`` (two-step vs generalized de Casteljau, m = 1..6),
 ``euclidean`` (R^3 vs scipy CubicHermiteSpline / BPoly.from_derivatives), ``rotations`` (SO3 vs
-scipy RotationSpline / Slerp and the ``splines`` package), ``grid`` (uniform-grid sampling vs a
+scipy RotationSpline / Slerp and the ``splines`` package), ``manifolds`` (every manifold:
+column layout vs row layout vs RotationSpline), ``grid`` (uniform-grid sampling vs a
 memory-bandwidth roofline), ``batched`` (10^4 SE3 trajectories x 10^3 samples, sharded
 evaluation), ``memory`` (10^7 points in bounded memory), ``compile`` (jit compile times).
 """
 
-TOPICS = ("decasteljau", "euclidean", "rotations", "grid", "batched", "memory", "compile")
+TOPICS = (
+    "decasteljau", "euclidean", "rotations", "manifolds", "grid", "batched", "memory", "compile",
+)

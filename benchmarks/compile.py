@@ -43,16 +43,19 @@ def run(cfg: Config) -> list[Row]:
     se3s = js.interpolate(times, se3.random_point(jax.random.key(4), (n_knots,)),
                           0.5 * rng.normal(size=(n_knots, 6)), m=2, manifold=se3)
     call = lambda s, t: s(t)  # noqa: E731
+    rows = lambda s, t: s(t, layout="rows")  # noqa: E731
     cases = [
         ("R^3 spline(t)", call, r3, tj),
         ("R^3 spline.derivative(t, 2)", lambda s, t: s.derivative(t, 2), r3, tj),
         ("R^3 sample_uniform(M=100)", lambda s: _fast.sample_value(s, 100), r3),
         ("SO3 quaternion spline(t)", call, so3q, tj),
-        ("SO3 matrix spline(t) (generic engine)", call, so3m, tj),
-        ("SO3 matrix js.fast_evaluate", lambda s, t: _fast.fast_value(s, t), so3m, tj),
+        ("SO3 matrix spline(t)", call, so3m, tj),
+        ('SO3 matrix spline(t, layout="rows")', rows, so3m, tj),
         ("SO3 quaternion sample_uniform(M=100)", lambda s: _fast.sample_value(s, 100), so3q),
-        ("S^2 spline(t) (generic engine)", call, sph, tj),
-        ("SE3 spline(t) (generic engine)", call, se3s, tj),
+        ("S^2 spline(t)", call, sph, tj),
+        ('S^2 spline(t, layout="rows")', rows, sph, tj),
+        ("SE3 spline(t)", call, se3s, tj),
+        ('SE3 spline(t, layout="rows")', rows, se3s, tj),
     ]
     man, (p0, v0, p1, v1) = _frames("SO3", rng)
     taus = jnp.linspace(0.0, 1.0, n)

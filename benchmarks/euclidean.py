@@ -6,10 +6,10 @@
   (2m+1) piecewise polynomial with the same C^m conditions at the knots as the two-step
   spline through 1-frames (s = p, s' = v, s^(j) = 0 for 2 <= j <= m).
 
-jaxspline is timed through the public ``spline(t)`` (R^d runs on the structure-of-arrays
-kernel and the bucket knot search of jaxspline/_fast.py and _knots.py). For context, the
-generic layout (``searchsorted`` + frames gathered as (N, 3) rows + ``vmap`` of the
-single-point engine, i.e. the evaluation before the fast path) is timed too.
+jaxspline is timed through the public ``spline(t)`` (the column layout and the bucket knot
+search of jaxspline/_fast.py and _knots.py). For context, the row layout
+(``spline(t, layout="rows")``: frames gathered as (N, 3) rows + ``vmap`` of the single-point
+engine) is timed too.
 """
 
 from __future__ import annotations
@@ -20,24 +20,8 @@ import numpy as np
 from scipy.interpolate import BPoly, CubicHermiteSpline
 
 import jaxspline as js
-from jaxspline._two_step import segment_point
 
 from ._common import Config, Row, knot_times, median, ratio_median, side_by_side
-
-
-def generic_engine(spline, t):
-    """The evaluation before the fast path: searchsorted, (N, d) row gathers, vmap."""
-    times = spline.times
-    idx = jnp.clip(jnp.searchsorted(times, t, side="right", method="scan_unrolled") - 1,
-                   0, times.shape[0] - 2)
-    t0 = times[idx]
-    h = times[idx + 1] - t0
-    tau = (t - t0) / h
-    p0, p1 = spline.points[idx], spline.points[idx + 1]
-    d0 = tuple(d[idx] for d in spline.derivatives)
-    d1 = tuple(d[idx + 1] for d in spline.derivatives)
-    man, phi = spline.manifold, spline.smoothing
-    return jax.vmap(lambda *a: segment_point(man, phi, *a))(p0, d0, p1, d1, h, tau)
 
 
 def run(cfg: Config) -> list[Row]:
@@ -49,7 +33,7 @@ def run(cfg: Config) -> list[Row]:
     tj = jnp.asarray(tq)
     splines = {m: js.interpolate(times, points, vel, m=m) for m in (2, 4)}
     call = jax.jit(lambda s, t: s(t))
-    generic = jax.jit(generic_engine)
+    generic = jax.jit(lambda s, t: s(t, layout="rows"))
     chs = CubicHermiteSpline(times, points, vel)
 
     def bpoly(m):
@@ -83,6 +67,6 @@ def run(cfg: Config) -> list[Row]:
         row("C^2 (m=2) spline(t)", "js2", "chs", "scipy CubicHermiteSpline (C^1)", 2.0),
         row("C^2 (m=2) spline(t)", "js2", "bp2", "scipy BPoly.from_derivatives, C^2", 10.0),
         row("C^4 (m=4) spline(t)", "js4", "bp4", "scipy BPoly.from_derivatives, C^4"),
-        row("C^2 generic layout (rows+vmap)", "generic2", "chs",
-            "scipy CubicHermiteSpline (C^1)", note="the evaluation before the fast path"),
+        row('C^2 spline(t, layout="rows")', "generic2", "chs",
+            "scipy CubicHermiteSpline (C^1)", note="the row layout"),
     ]

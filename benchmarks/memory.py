@@ -6,7 +6,7 @@ grow with N. Two measurements:
 
 * XLA's own accounting (``compiled.memory_analysis().temp_size_in_bytes``) of ``spline(t)``,
   of ``js.evaluate_chunked`` (65536 per chunk), and of the same kernel in one piece (no
-  blocks) and, on R^3, of the generic layout (``searchsorted`` + row gathers + ``vmap``);
+  blocks) and, on R^3, of the row layout (``spline(t, layout="rows")``: row gathers + ``vmap``);
   compiled, not run.
 * The resident-set increase of this process while ``spline(t)`` runs on 10^7 points
   (sampled every 2 ms), against the size of the output itself.
@@ -25,7 +25,6 @@ from jaxspline import _fast
 from jaxspline.manifolds import SO3
 
 from ._common import Config, PeakRSS, Row, block, knot_times
-from .euclidean import generic_engine
 
 
 def _temp_bytes(fn, *args) -> int:
@@ -52,12 +51,12 @@ def run(cfg: Config) -> list[Row]:
     for label, spline in cases.items():
         temps = {
             "spline(t)": _temp_bytes(lambda s, t: s(t), spline, tj),
-            "evaluate_chunked": _temp_bytes(lambda s, t: _fast.fast_value(s, t, 65536),
+            "evaluate_chunked": _temp_bytes(lambda s, t: _fast.value(s, t, 65536),
                                             spline, tj),
             "one piece": _temp_bytes(_fast._query_values, spline, tj),
         }
         if label.startswith("R^3"):
-            temps["generic layout"] = _temp_bytes(generic_engine, spline, tj)
+            temps["row layout"] = _temp_bytes(lambda s, t: s(t, layout="rows"), spline, tj)
         out_bytes = n * int(np.prod(spline.points.shape[1:])) * 8
         rows.append(Row(
             topic="memory, 10^7 points", name=f"{label}: XLA temporaries of spline(t)",

@@ -8,9 +8,8 @@
   ratio is per point.
 
 jaxspline: a C^2 (m = 2) two-step spline through the rotations with prescribed angular
-velocities, timed through ``spline(t)`` with quaternion points (the structure-of-arrays
-quaternion kernel) and, for matrix points, through ``js.fast_evaluate`` and the generic
-matrix engine ``spline(t)``.
+velocities, timed through ``spline(t)`` (the column layout) with quaternion and with matrix
+points, and for matrix points also through the row layout ``spline(t, layout="rows")``.
 """
 
 from __future__ import annotations
@@ -47,12 +46,13 @@ def run(cfg: Config) -> list[Row]:
     sq = js.interpolate(times, quats, vel, m=2, manifold=SO3(representation="quaternion"))
     sm = js.interpolate(times, rot.as_matrix(), vel, m=2, manifold=SO3())
     call = jax.jit(lambda s, t: s(t))
+    rows = jax.jit(lambda s, t: s(t, layout="rows"))
     rs = RotationSpline(times, rot)
     sl = Slerp(times, rot)
     fns = {
         "quat": lambda: call(sq, tj),
-        "matrix_fast": lambda: js.fast_evaluate(sm, tj),
-        "matrix_generic": lambda: call(sm, tj),
+        "matrix_fast": lambda: call(sm, tj),
+        "matrix_generic": lambda: rows(sm, tj),
         "rotspline": lambda: rs(tq),
         "slerp": lambda: sl(tq),
     }
@@ -68,9 +68,9 @@ def run(cfg: Config) -> list[Row]:
     rows = [
         row("C^2 quaternion spline(t)", "quat", "rotspline", "scipy RotationSpline (C^2)", 5.0),
         row("C^2 quaternion spline(t)", "quat", "slerp", "scipy Slerp (C^0)"),
-        row("C^2 matrix js.fast_evaluate", "matrix_fast", "rotspline",
-            "scipy RotationSpline (C^2)", note="(N, 3, 3) output"),
-        row("C^2 matrix spline(t) (generic engine)", "matrix_generic", "rotspline",
+        row("C^2 matrix spline(t)", "matrix_fast", "rotspline",
+            "scipy RotationSpline (C^2)", 5.0, note="(N, 3, 3) output"),
+        row('C^2 matrix spline(t, layout="rows")', "matrix_generic", "rotspline",
             "scipy RotationSpline (C^2)", note="(N, 3, 3) output"),
     ]
     cr = _splines_package(quats, times)

@@ -8,7 +8,6 @@ from importlib.metadata import PackageNotFoundError as _PackageNotFoundError
 from importlib.metadata import version as _version
 
 from ._fast import evaluate_chunked as evaluate_chunked
-from ._fast import fast_evaluate as fast_evaluate
 from ._fast import sample_uniform as sample_uniform
 from ._fast import uniform_times as uniform_times
 from ._objectives import OBJECTIVES as OBJECTIVES
@@ -63,7 +62,6 @@ __all__ = [
     "batch_mesh",
     "energy",
     "evaluate_chunked",
-    "fast_evaluate",
     "get_objective",
     "interpolate",
     "learnable_smoothing",

@@ -35,7 +35,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-__all__ = ["segment_index", "buckets_per_segment"]
+__all__ = ["segment_index", "locate", "buckets_per_segment"]
 
 #: Buckets per segment of the lookup table (B = buckets_per_segment · (n − 1)).
 buckets_per_segment = 4
@@ -81,3 +81,26 @@ def segment_index(times, t):
 
     i = step(table[bucket(t)])
     return jax.lax.cond(jnp.any(nxt[i] <= t), exact, lambda i: i, i)
+
+
+def locate(times, t, clamp: bool = False):
+    """Segment index, local parameter τ and segment length h of query times ``t``.
+
+    The one knot location of the library (``Spline.locate``, the evaluation layer, tests and
+    benchmarks call it): i = :func:`segment_index`, τ = (t − t_i)/h_i, h_i = t_{i+1} − t_i.
+    With ``clamp`` (static) the queries are first clipped to [t_0, t_{n−1}]. A query exactly at
+    an interior knot t_i belongs to segment i (τ = 0); t = t_{n−1} to the last (τ = 1).
+
+    Args:
+      times: knot times ``(n,)``.
+      t: query times, any shape, in the dtype of ``times``.
+
+    Returns:
+      ``(idx, tau, h)``, each of the shape of ``t``.
+    """
+    if clamp:
+        t = jnp.clip(t, times[0], times[-1])
+    idx = segment_index(times, t)
+    t0 = times[idx]
+    h = times[idx + 1] - t0
+    return idx, (t - t0) / h, h

@@ -13,15 +13,15 @@ cancellation error of the closed form are both below the dtype's unit roundoff a
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 
 __all__ = [
     "eps_sq",
     "safe_norm",
-    "sinc",
-    "one_minus_cos_over_sq",
-    "x_minus_sin_over_cube",
     "safe_atan2_angle",
+    "sincos",
+    "cos_sinc_sqrt",
     "cos_sqrt",
     "sinc_sqrt",
     "atan_sqrt_ratio",
@@ -61,35 +61,6 @@ def safe_norm(x, axis=-1, keepdims=False):
     return jnp.where(zero, 0.0, jnp.sqrt(jnp.where(zero, 1.0, sq)))
 
 
-def sinc(theta):
-    """sin θ / θ (unnormalised), with a Taylor branch through θ⁶ near 0."""
-    t2 = theta * theta
-    small = t2 < eps_sq(theta, "cancel")
-    safe = jnp.where(small, 1.0, theta)
-    taylor = 1.0 - t2 / 6.0 + t2 * t2 / 120.0 - t2 * t2 * t2 / 5040.0
-    return jnp.where(small, taylor, jnp.sin(safe) / safe)
-
-
-def one_minus_cos_over_sq(theta):
-    """(1 − cos θ) / θ², with a Taylor branch through θ⁶ near 0."""
-    t2 = theta * theta
-    small = t2 < eps_sq(theta, "cancel")
-    safe = jnp.where(small, 1.0, theta)
-    taylor = 0.5 - t2 / 24.0 + t2 * t2 / 720.0 - t2 * t2 * t2 / 40320.0
-    # 2 sin²(θ/2) avoids the cancellation of 1 − cos θ.
-    closed = 2.0 * jnp.sin(0.5 * safe) ** 2 / (safe * safe)
-    return jnp.where(small, taylor, closed)
-
-
-def x_minus_sin_over_cube(theta):
-    """(θ − sin θ) / θ³, with a Taylor branch through θ⁶ near 0."""
-    t2 = theta * theta
-    small = t2 < eps_sq(theta, "cancel")
-    safe = jnp.where(small, 1.0, theta)
-    taylor = 1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0 - t2 * t2 * t2 / 362880.0
-    return jnp.where(small, taylor, (safe - jnp.sin(safe)) / (safe * safe * safe))
-
-
 def safe_atan2_angle(sin_part, cos_part):
     """atan2(sin_part, cos_part) with a finite gradient when both arguments vanish."""
     both_zero = (sin_part == 0) & (cos_part == 0)
@@ -119,24 +90,80 @@ def _series(small, x2, coefficients):
     return _horner(jnp.where(small, x2, 0.0), coefficients)
 
 
+# --- vectorisable sin/cos (float64) ---------------------------------------------------------
+# XLA's CPU backend evaluates jnp.sin / jnp.cos element by element (~15-20 ns each in float64,
+# against ~1 ns for exp, which it vectorises); they were ~80% of the cost of a rotation
+# spline. ``sincos`` computes both from one range reduction with fdlibm's polynomial kernels
+# in plain multiply-adds, which XLA vectorises: |error| <= ~2 ulp for |x| < 2^19 π/2 (the
+# reduction by π/2 in three parts is exact there; beyond, accuracy degrades gracefully, and
+# values stay finite). Every trigonometric function of this module goes through it.
+_PIO2 = (1.57079632673412561417e00, 6.07710050630396597660e-11, 2.02226624871116645580e-21)
+_SIN = (-1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04,
+        2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10)
+_COS = (4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05,
+        -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11)
+
+
+@jax.custom_jvp
+def _sincos64(x):
+    k = jnp.round(x * (2.0 / jnp.pi))
+    r = ((x - k * _PIO2[0]) - k * _PIO2[1]) - k * _PIO2[2]
+    z = r * r
+    s = r + (r * z) * _horner(z, _SIN)
+    c = (1.0 - 0.5 * z) + (z * z) * _horner(z, _COS)
+    # Quadrant q = k mod 4: (sin, cos) = (s, c), (c, −s), (−s, −c), (−c, s).
+    q = k.astype(jnp.int32)
+    odd = jnp.bitwise_and(q, 1) == 1
+    sin_sign = 1.0 - jnp.bitwise_and(q, 2).astype(x.dtype)
+    cos_sign = 1.0 - jnp.bitwise_and(q + 1, 2).astype(x.dtype)
+    sin = sin_sign * jnp.where(odd, c, s)
+    cos = cos_sign * jnp.where(odd, s, c)
+    # Division by an exact 1 that XLA cannot fold (x·0 + 1 is not simplified for floats): a
+    # divide counts as "expensive" in XLA's fusion heuristics, which then duplicates less of
+    # the polynomial into the consumers (measured ~20% faster rotation kernels on CPU).
+    one = x * 0.0 + 1.0
+    return sin / one, cos / one
+
+
+@_sincos64.defjvp
+def _sincos64_jvp(primals, tangents):
+    (x,), (dx,) = primals, tangents
+    sin, cos = _sincos64(x)
+    return (sin, cos), (cos * dx, -sin * dx)
+
+
+def sincos(x):
+    """(sin x, cos x), elementwise: the vectorisable kernel above in float64, ``jnp.sin`` and
+    ``jnp.cos`` in other dtypes. Derivatives of every order (cos, −sin)."""
+    x = jnp.asarray(x)
+    if x.dtype == jnp.float64:
+        return _sincos64(x)
+    return jnp.sin(x), jnp.cos(x)
+
+
 _COS_SERIES = (1.0, -1.0 / 2, 1.0 / 24, -1.0 / 720, 1.0 / 40320, -1.0 / 3628800)
 _SINC_SERIES = (1.0, -1.0 / 6, 1.0 / 120, -1.0 / 5040, 1.0 / 362880, -1.0 / 39916800)
 _ATAN_SERIES = (1.0, -1.0 / 3, 1.0 / 5, -1.0 / 7, 1.0 / 9, -1.0 / 11, 1.0 / 13)
 
 
+def cos_sinc_sqrt(x2):
+    """(cos √x, sin √x / √x) for x ≥ 0 (cos θ and sin θ / θ as functions of θ² = x), smooth
+    at 0 to every order, from one square root and one :func:`sincos`."""
+    small = x2 < eps_sq(x2, "cancel")
+    root = jnp.sqrt(jnp.where(small, 1.0, x2))
+    sin, cos = sincos(root)
+    return (jnp.where(small, _series(small, x2, _COS_SERIES), cos),
+            jnp.where(small, _series(small, x2, _SINC_SERIES), sin / root))
+
+
 def cos_sqrt(x2):
     """cos √x for x ≥ 0 (i.e. cos θ as a function of θ² = x), smooth at 0 to every order."""
-    small = x2 < eps_sq(x2, "cancel")
-    safe = jnp.where(small, 1.0, x2)
-    return jnp.where(small, _series(small, x2, _COS_SERIES), jnp.cos(jnp.sqrt(safe)))
+    return cos_sinc_sqrt(x2)[0]
 
 
 def sinc_sqrt(x2):
     """sin √x / √x for x ≥ 0 (i.e. sin θ / θ as a function of θ² = x), smooth at 0."""
-    small = x2 < eps_sq(x2, "cancel")
-    safe = jnp.where(small, 1.0, x2)
-    root = jnp.sqrt(safe)
-    return jnp.where(small, _series(small, x2, _SINC_SERIES), jnp.sin(root) / root)
+    return cos_sinc_sqrt(x2)[1]
 
 
 def atan_sqrt_ratio(x2):
@@ -152,19 +179,15 @@ def chord_angle_sq(a2, b2):
     ``a2 = ‖q − p‖²`` and ``b2 = ‖q + p‖²`` (Kahan's formula: accurate to a few ulps at *both*
     θ ≈ 0 and θ ≈ π, unlike arccos(p·q), and never out of domain).
 
-    For θ < π/2 (a2 < b2) it is computed as 4 t² (atan t / t)² with t² = a2/b2, a smooth
-    function of a2 at a2 = 0 (p = q), so derivatives of every order are exact there. At the
-    antipode (b2 = 0) the value is π² with a finite (zero) derivative with respect to b2.
+    Computed as θ² = 4 a2 r² with r = atan2(√a2, √b2)/√a2 (:func:`atan2_sqrt_ratio`, one
+    arctan2), a smooth function of a2 at a2 = 0 (p = q), so derivatives of every order are
+    exact there. At the antipode (b2 = 0) the value is π² with a finite (zero) derivative
+    with respect to b2.
     """
-    narrow = a2 < b2
-    t2 = jnp.where(narrow, a2 / jnp.where(narrow, b2, 1.0), 0.0)
-    r = atan_sqrt_ratio(t2)
-    narrow_value = 4.0 * t2 * r * r
-    a_safe = jnp.sqrt(jnp.where(narrow | (a2 <= 0), 1.0, a2))
     b_pos = b2 > 0
-    b_safe = jnp.where(b_pos, jnp.sqrt(jnp.where(narrow | ~b_pos, 1.0, b2)), 0.0)
-    wide_value = (2.0 * jnp.arctan2(a_safe, b_safe)) ** 2
-    return jnp.where(narrow, narrow_value, wide_value)
+    b = jnp.where(b_pos, jnp.sqrt(jnp.where(b_pos, b2, 1.0)), 0.0)
+    r = atan2_sqrt_ratio(a2, b)
+    return 4.0 * a2 * r * r
 
 
 def safe_normalize(x, axis=-1):
@@ -190,23 +213,24 @@ _HALF_COT_SERIES = (
 )
 
 
+# The first and third below use the sincos of θ/2 (``cos_sinc_sqrt(0.25 * x2)``, as in the
+# unit quaternion of a rotation), which XLA's common-subexpression elimination merges with
+# the quaternion's.
 def one_minus_cos_over_sq_sqrt(x2):
     """(1 − cos θ) / θ² as a function of x = θ² ≥ 0 (Rodrigues' Ω² coefficient; the Ω
-    coefficient of the SE(3) V matrix), smooth at 0 to every order. The closed form is
-    2 sin²(θ/2) / θ², which has no cancellation."""
-    small = x2 < eps_sq(x2, "cancel")
-    safe = jnp.where(small, 1.0, x2)
-    half = 0.5 * jnp.sqrt(safe)
-    return jnp.where(small, _series(small, x2, _VERSINE_SERIES), 2.0 * jnp.sin(half) ** 2 / safe)
+    coefficient of the SE(3) V matrix), smooth at 0 to every order: ½ (sin(θ/2)/(θ/2))²,
+    which has no cancellation."""
+    sinc_half = cos_sinc_sqrt(0.25 * x2)[1]
+    return 0.5 * sinc_half * sinc_half
 
 
 def x_minus_sin_over_cube_sqrt(x2):
     """(θ − sin θ) / θ³ as a function of x = θ² ≥ 0 (the Ω² coefficient of the SE(3) V
-    matrix), smooth at 0 to every order."""
+    matrix), smooth at 0 to every order; a Taylor branch where the subtraction cancels."""
     small = x2 < eps_sq(x2, "cancel")
     safe = jnp.where(small, 1.0, x2)
     root = jnp.sqrt(safe)
-    closed = (root - jnp.sin(root)) / (safe * root)
+    closed = (root - sincos(root)[0]) / (safe * root)
     return jnp.where(small, _series(small, x2, _X_MINUS_SIN_SERIES), closed)
 
 
@@ -217,22 +241,27 @@ def half_cot_ratio_sqrt(x2):
     small = x2 < eps_sq(x2, "cancel")
     safe = jnp.where(small, 1.0, x2)
     half = 0.5 * jnp.sqrt(safe)
-    closed = (1.0 - half * jnp.cos(half) / jnp.sin(half)) / safe
+    sin, cos = sincos(half)
+    closed = (1.0 - half * cos / sin) / safe
     return jnp.where(small, _series(small, x2, _HALF_COT_SERIES), closed)
 
 
 def atan2_sqrt_ratio(y2, x):
     """atan2(√y2, x) / √y2 for y2 ≥ 0 and x ≥ 0 (the quaternion log's θ/(2‖v‖) with y2 = ‖v‖²
-    and x = w ≥ 0), smooth at y2 = 0 to every order.
+    and x = w ≥ 0), smooth at y2 = 0 to every order, with one arctan2.
 
-    For √y2 < x it is atan_sqrt_ratio(y2/x²)/x (a smooth function of y2, exact derivatives at
-    y2 = 0); otherwise the closed form, where √y2 ≥ x ≥ 0 keeps the division safe. At
+    Where u = y2/x² is below the cancellation threshold it is the Taylor series of
+    atan(√u)/√u divided by x (a smooth function of y2, exact derivatives at y2 = 0);
+    elsewhere the closed form ``arctan2(√y2, x) / √y2``, whose division is safe there. At
     y2 = x = 0 (no direction at all) it returns 0 with zero derivatives.
     """
     narrow = y2 < x * x
     x_safe = jnp.where(narrow, x, 1.0)
-    narrow_value = atan_sqrt_ratio(jnp.where(narrow, y2 / (x_safe * x_safe), 0.0)) / x_safe
+    u = jnp.where(narrow, y2 / (x_safe * x_safe), 0.0)
+    tiny = narrow & (u < eps_sq(u, "cancel"))
     degenerate = ~narrow & (y2 <= 0)
-    root = jnp.sqrt(jnp.where(narrow | degenerate, 1.0, y2))
-    wide_value = jnp.where(degenerate, 0.0, jnp.arctan2(root, jnp.where(narrow, 1.0, x)) / root)
-    return jnp.where(narrow, narrow_value, wide_value)
+    plain = tiny | degenerate
+    root = jnp.sqrt(jnp.where(plain, 1.0, y2))
+    general = jnp.arctan2(root, jnp.where(plain, 1.0, x)) / root
+    return jnp.where(tiny, _series(tiny, u, _ATAN_SERIES) / x_safe,
+                     jnp.where(degenerate, 0.0, general))

@@ -143,7 +143,9 @@ def _jet(spline, t, order):
 
         return g
 
-    f = lambda x: (spline(x),)  # noqa: E731
+    # Nested forward mode differentiates the row layout: its programs compile ~3x faster
+    # than the column layout's under jvp-of-jvp and grad (measured: SO3 grad of energy(2)).
+    f = lambda x: (spline(x, layout="rows"),)  # noqa: E731
     for _ in range(order):
         f = lift(f)
     return list(f(t))

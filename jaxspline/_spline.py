@@ -22,16 +22,17 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _fast, _taylor
-from ._knots import segment_index
+from ._knots import locate
 from ._smoothing import Smoothing
 from ._smoothing import smoothing as _make_smoothing
-from ._two_step import left_component, right_component, segment_point
+from ._two_step import left_component, right_component
 from .manifolds._base import Manifold, default_atol
 from .manifolds._euclidean import Euclidean
 
 __all__ = ["Spline", "interpolate", "validate"]
 
 _EXTRAPOLATE = ("extend", "clamp")
+_LAYOUTS = ("columns", "rows")
 
 
 def _is_concrete(*trees) -> bool:
@@ -124,16 +125,8 @@ class Spline:
         ``t`` of any shape; returns three arrays of that shape. A query exactly at an interior
         knot t_i belongs to segment i (τ = 0); t = t_{n−1} belongs to the last segment (τ = 1).
         """
-        t = jnp.asarray(t, dtype=self.dtype)
-        times = self.times
-        if self.extrapolate == "clamp":
-            t = jnp.clip(t, times[0], times[-1])
-        # = clip(searchsorted(times, t, "right") − 1, 0, n − 2), O(1) per query (_knots.py).
-        idx = segment_index(times, t)
-        t0 = times[idx]
-        h = times[idx + 1] - t0
-        tau = (t - t0) / h
-        return idx, tau, h
+        # i = clip(searchsorted(times, t, "right") − 1, 0, n − 2), O(1) per query (_knots.py).
+        return locate(self.times, jnp.asarray(t, dtype=self.dtype), self.extrapolate == "clamp")
 
     def _frames(self, idx):
         take = lambda x: x[idx]  # noqa: E731
@@ -147,9 +140,21 @@ class Spline:
     # The public methods call jitted functions of (spline, t): eager calls compile once per
     # manifold, shape and dtype instead of dispatching op by op; under an outer jit they
     # are inlined.
-    def __call__(self, t):
-        """Points s(t): shape ``(*t.shape, *point_shape)``."""
-        return _jit_evaluate(self, jnp.asarray(t, dtype=self.dtype), 0)
+    def __call__(self, t, *, layout: str = "columns"):
+        """Points s(t): shape ``(*t.shape, *point_shape)``.
+
+        ``layout`` (static) chooses how the batch of queries is laid out, not what is
+        computed: ``"columns"`` (default; every manifold's column formulas on 1-D arrays, in
+        cache-sized blocks, jaxspline/_fast.py) or ``"rows"`` (gathered frames and ``vmap``
+        of the single-point formulas; the reference layout for tests and benchmarks). The
+        two agree to rounding (tests/test_fast.py). On SO3 and SE3 with matrix points the
+        columns are unit quaternions, so the gradient with respect to the matrix entries of
+        the points is the gradient through :func:`~jaxspline.manifolds.SO3.matrix_to_quaternion`
+        (see ``SO3``'s docstring); along tangent directions it is that of the matrix formulas.
+        """
+        if layout not in _LAYOUTS:
+            raise ValueError(f"`layout` must be one of {_LAYOUTS}; got {layout!r}")
+        return _jit_evaluate(self, jnp.asarray(t, dtype=self.dtype), 0, layout)
 
     def derivative(self, t, order: int = 1):
         """d^j s/dt^j of the embedded point at ``t``, shape like ``self(t)``.
@@ -159,7 +164,7 @@ class Spline:
         """
         if not isinstance(order, (int, np.integer)) or order < 0:
             raise ValueError(f"derivative: `order` must be an integer >= 0; got {order!r}")
-        return _jit_evaluate(self, jnp.asarray(t, dtype=self.dtype), int(order))
+        return _jit_evaluate(self, jnp.asarray(t, dtype=self.dtype), int(order), "columns")
 
     def velocity(self, t):
         """Velocity in tangent coordinates (ξ with ṡ = hat(ξ) s on spatial Lie groups)."""
@@ -183,22 +188,20 @@ class Spline:
         reshape = lambda x: x.reshape(*shape, *x.shape[1:])  # noqa: E731
         return jax.tree.map(reshape, left), jax.tree.map(reshape, right)
 
-    def _value(self, t):
-        if _fast.routes(self.manifold):  # structure-of-arrays kernels, same values (_fast.py)
-            return _fast.fast_value(self, t)
-        shape = t.shape
-        idx, tau, h = self.locate(t.reshape(-1))
-        p0, d0, p1, d1 = self._frames(idx)
-        manifold, phi = self.manifold, self.smoothing
-        out = jax.vmap(lambda *a: segment_point(manifold, phi, *a))(p0, d0, p1, d1, h, tau)
-        return jax.tree.map(lambda x: x.reshape(*shape, *x.shape[1:]), out)
+    def _value(self, t, layout="columns"):
+        if layout == "rows":
+            return _fast.row_value(self, t)
+        return _fast.value(self, t)
 
-    def _derivative(self, t, order):
+    def _derivative(self, t, order, layout="columns"):
         if order == 0:
-            return self._value(t)
+            return self._value(t, layout)
         if isinstance(self.manifold, Euclidean):
             return self._euclidean_derivative(t, order)
-        return _nested_jvp(self._value, t, order)
+        # Time derivatives on manifolds are nested forward mode of the row layout, whose
+        # programs compile ~3x faster than the column layout's under jvp-of-jvp and grad
+        # (the values are the same to rounding, tests/test_layouts.py).
+        return _nested_jvp(lambda x: self._value(x, "rows"), t, order)
 
     def _euclidean_derivative(self, t, order):
         shape = t.shape
@@ -262,14 +265,14 @@ class Spline:
         return PPoly(c, np.asarray(self.times), extrapolate=True)
 
 
-@functools.partial(jax.jit, static_argnums=2)
-def _jit_evaluate(spline, t, order):
-    return spline._derivative(t, order)
+@functools.partial(jax.jit, static_argnums=(2, 3))
+def _jit_evaluate(spline, t, order, layout):
+    return spline._derivative(t, order, layout)
 
 
 @functools.partial(jax.jit, static_argnums=2)
 def _jit_projected(spline, t, order):
-    s = spline._value(t)
+    s = spline._value(t, "rows")
     a = spline._derivative(t, order)
     return _pointwise(spline.manifold.project, s, a, spline.manifold)
 

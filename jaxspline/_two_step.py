@@ -13,11 +13,16 @@ the affine blend, which is eq. (10) exactly; on a Lie group or sphere the compon
 geodesics and the blend is the geodesic from l(τ) to r(τ) at fraction φ(τ). Since the blend
 keeps the j-jet of l at τ = 0 and of r at τ = 1 for all j <= m, the same code serves every
 manifold; it never asks which manifold it holds.
+
+Two layouts of the same steps: :func:`segment_point` for one query on single points (the
+*row* layout, vmapped over gathered frames), and :func:`segment_columns` for a batch of
+queries on columns (tuples of 1-D arrays, the manifold's ``*_columns`` methods; the default
+layout of every evaluator, see jaxspline/_fast.py).
 """
 
 from __future__ import annotations
 
-__all__ = ["segment_point", "left_component", "right_component"]
+__all__ = ["segment_point", "segment_columns", "left_component", "right_component"]
 
 
 def left_component(manifold, p0, d0, h, tau):
@@ -44,3 +49,21 @@ def segment_point(manifold, phi, p0, d0, p1, d1, h, tau):
     left = left_component(manifold, p0, d0, h, tau)
     right = right_component(manifold, p1, d1, h, tau)
     return manifold.geodesic(left, right, phi(tau))
+
+
+def segment_columns(manifold, phi, p0, d0, p1, d1, h, tau):
+    """s(τ) = geodesic(l(τ), r(τ), φ(τ)) for a batch of queries, on columns.
+
+    Args:
+      manifold: a :class:`~jaxspline.manifolds.Manifold`.
+      phi: a smoothing function (callable τ -> φ(τ), elementwise).
+      p0, p1: the knot points as columns (``manifold.to_columns``), arrays of shape (N,).
+      d0, d1: tuples (orders 1..k) of tangent columns (``manifold.tangent_to_columns``).
+      h, tau: segment lengths and local parameters, shape (N,).
+
+    Returns:
+      The point columns of s(τ) (``manifold.from_columns`` turns them into points).
+    """
+    left = manifold.component_columns(p0, d0, tau * h)
+    right = manifold.component_columns(p1, d1, (tau - 1.0) * h)
+    return manifold.geodesic_columns(left, right, phi(tau))

@@ -4,6 +4,7 @@ float32 robustness tests pass explicit float32 arrays."""
 import os
 
 import jax
+import pytest
 from hypothesis import HealthCheck, settings
 
 jax.config.update("jax_enable_x64", True)
@@ -22,3 +23,13 @@ settings.register_profile(
     suppress_health_check=[HealthCheck.too_slow],
 )
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _release_compiled_programs():
+    """Drop JAX's compilation caches after each test module: every compiled XLA:CPU program
+    holds memory mappings, and a worker that has compiled a few thousand of them hits the
+    kernel's map-count limit ("LLVM compilation error: Cannot allocate memory" or an abort
+    inside the compiler). Modules share few programs, so little is recompiled."""
+    yield
+    jax.clear_caches()

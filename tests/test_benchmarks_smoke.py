@@ -9,7 +9,8 @@ import sys
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 TOPICS = {
     "two-step vs de Casteljau", "R^3 random queries (101 knots)",
-    "SO3 random queries (101 knots)", "uniform grid vs roofline", "batched SE3 generation",
+    "SO3 random queries (101 knots)", "every manifold, random queries (101 knots)",
+    "uniform grid vs roofline", "batched SE3 generation",
     "memory, 10^7 points", "jit compile time",
 }
 

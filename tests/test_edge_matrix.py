@@ -36,6 +36,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 from _mpref import Reference
+from helpers import geodesic_angle
 
 import jaxspline as js
 from jaxspline.manifolds import SE3, SO, SO3, Euclidean, Product, Sphere
@@ -304,35 +305,12 @@ def reference_values(name, data, names):
     return tuple(out) if isinstance(man, Product) else out[0]
 
 
-def _rotation_angle(mats):
-    """Largest rotation angle of each (..., d, d) rotation matrix (numpy eigenvalues)."""
-    return np.max(np.abs(np.angle(np.linalg.eigvals(mats))), axis=-1)
-
-
-def _geodesic_angle(man, left, right):
-    """(cases, queries): the angle of the geodesic from l to r (its rotation part), which
-    decides the conditioning of its log near the cut locus; 0 in R^d."""
-    if isinstance(man, Product):
-        return np.max(np.stack([_geodesic_angle(f, a, b)
-                                for f, a, b in zip(man.factors, left, right, strict=True)]), 0)
-    if isinstance(man, Euclidean):
-        return np.zeros(left.shape[:2])
-    if isinstance(man, Sphere):
-        c = np.sum(left * right, -1)
-        return np.arctan2(np.linalg.norm(right - c[..., None] * left, axis=-1), c)
-    if isinstance(man, SO3) and man.representation == "quaternion":
-        left, right = (np.asarray(quaternion_to_matrix(jnp.asarray(x))) for x in (left, right))
-    k = 3 if isinstance(man, SE3) else left.shape[-1]
-    a, b = left[..., :k, :k], right[..., :k, :k]
-    return _rotation_angle(b @ np.swapaxes(a, -1, -2))
-
-
 def conditioning(name, data, out64):
     """κ (cases, queries) = 1 + Θ + 1/(π − θ): Θ the angle a component travels on the
     segment (h ‖v‖), θ the angle of the geodesic from l to r at the query."""
     man = MANIFOLDS[name]
     times, _, vel, _ = data
-    theta = _geodesic_angle(man, _tmap(lambda a: np.asarray(a, np.float64), out64["left"]),
+    theta = geodesic_angle(man, _tmap(lambda a: np.asarray(a, np.float64), out64["left"]),
                             _tmap(lambda a: np.asarray(a, np.float64), out64["right"]))
     gap = np.maximum(np.pi - theta, 1e-300)
     return 1.0 + _angle_scale(times, vel)[:, None] + 1.0 / gap

@@ -1,8 +1,10 @@
-"""Fast paths (jaxspline._fast, jaxspline._knots): the same values as the generic engine.
+"""The evaluation layer (jaxspline._fast, jaxspline._knots): blocks, super-blocks, grids and
+chunks give the values of the row layout (``spline(t, layout="rows")``).
 
-The reference is the generic engine written out here: ``searchsorted`` knot search, frames
-gathered per query, ``jax.vmap`` of ``_two_step.segment_point``. float64; every comparison is
-to 1e-12 relative to max(1, max |value|) unless stated.
+The knot search is checked against ``searchsorted`` on its own, so the reference shares only
+the manifold's formulas with what it checks (tests/test_layouts.py compares the layouts on
+every manifold). float64; every comparison is to 1e-12 relative to max(1, max |value|)
+unless stated.
 """
 
 import jax
@@ -11,35 +13,16 @@ import numpy as np
 import pytest
 
 import jaxspline as js
-from jaxspline import _fast
+from jaxspline import _fast, _numerics
 from jaxspline._knots import segment_index
-from jaxspline._two_step import segment_point
 from jaxspline.manifolds import SO3, Euclidean, Product, Sphere
 
 TOL = 1e-12
 
 
 def reference(spline, t):
-    """The generic engine: searchsorted + gathered frames + vmap(segment_point)."""
-    t = jnp.asarray(t, dtype=spline.dtype)
-    shape = t.shape
-    tf = t.reshape(-1)
-    times = spline.times
-    n = times.shape[0]
-    if spline.extrapolate == "clamp":
-        tf = jnp.clip(tf, times[0], times[-1])
-    idx = jnp.clip(jnp.searchsorted(times, tf, side="right") - 1, 0, n - 2)
-    t0 = times[idx]
-    h = times[idx + 1] - t0
-    tau = (tf - t0) / h
-    take = lambda i: lambda x: x[i]  # noqa: E731
-    p0 = jax.tree.map(take(idx), spline.points)
-    p1 = jax.tree.map(take(idx + 1), spline.points)
-    d0 = tuple(jax.tree.map(take(idx), d) for d in spline.derivatives)
-    d1 = tuple(jax.tree.map(take(idx + 1), d) for d in spline.derivatives)
-    man, phi = spline.manifold, spline.smoothing
-    out = jax.vmap(lambda *a: segment_point(man, phi, *a))(p0, d0, p1, d1, h, tau)
-    return jax.tree.map(lambda x: x.reshape(*shape, *x.shape[1:]), out)
+    """The row layout: gathered frames and vmap of the single-point engine."""
+    return spline(jnp.asarray(t, dtype=spline.dtype), layout="rows")
 
 
 def rel_err(a, b):
@@ -119,18 +102,18 @@ def test_vectorised_sincos_and_atan2_ratio():
     rng = np.random.default_rng(11)
     x = np.concatenate([rng.uniform(-20, 20, 20000), np.linspace(-1e5, 1e5, 2001),
                         [0.0, 1e-300, -1e-300, np.pi / 4, np.pi / 2, np.pi, 3e6]])
-    s, c = jax.jit(_fast._sincos)(jnp.asarray(x))
+    s, c = jax.jit(_numerics.sincos)(jnp.asarray(x))
     assert np.max(np.abs(np.asarray(s) - np.sin(x))) <= 4.5e-16  # ~2 ulp of 1
     assert np.max(np.abs(np.asarray(c) - np.cos(x))) <= 4.5e-16
-    ds = jax.vmap(jax.grad(lambda v: _fast._sincos(v)[0]))(jnp.asarray(x[:50]))
+    ds = jax.vmap(jax.grad(lambda v: _numerics.sincos(v)[0]))(jnp.asarray(x[:50]))
     np.testing.assert_allclose(np.asarray(ds), np.cos(x[:50]), rtol=0, atol=1e-15)
-    # The single-arctan2 log ratio agrees with the library's two-branch one.
-    from jaxspline._numerics import atan2_sqrt_ratio
-    y2 = np.concatenate([rng.uniform(0, 2, 1000) ** 4, [0.0, 1e-30, 1.0]])
-    w = np.concatenate([rng.uniform(0, 1, 1000), [0.0, 1.0, 0.0]])
-    got = _fast._atan2_sqrt_ratio(jnp.asarray(y2), jnp.asarray(w))
-    want = atan2_sqrt_ratio(jnp.asarray(y2), jnp.asarray(w))
-    np.testing.assert_allclose(np.asarray(got), np.asarray(want), rtol=2e-15, atol=0)
+    # The single-arctan2 log ratio against numpy's arctan2 (closed form away from y2 = 0).
+    y2 = np.concatenate([rng.uniform(0, 2, 1000) ** 4, [1e-30, 1.0]])
+    w = np.concatenate([rng.uniform(0, 1, 1000), [1.0, 0.0]])
+    got = _numerics.atan2_sqrt_ratio(jnp.asarray(y2), jnp.asarray(w))
+    want = np.arctan2(np.sqrt(y2), w) / np.sqrt(y2)
+    np.testing.assert_allclose(np.asarray(got), want, rtol=4e-16, atol=0)
+    assert float(_numerics.atan2_sqrt_ratio(jnp.zeros(()), jnp.zeros(()))) == 0.0
 
 
 # --- random queries ---
@@ -140,7 +123,6 @@ def test_euclidean_fast_matches_engine(d, k, m, extrapolate):
     s, rng = euclidean_spline(d + 10 * k + m, d=d, k=k, m=m, extrapolate=extrapolate)
     t = queries(rng, np.asarray(s.times))
     want = reference(s, t)
-    assert rel_err(js.fast_evaluate(s, t), want) < TOL
     assert rel_err(s(t), want) < TOL
     assert rel_err(js.evaluate_chunked(s, t, chunk=257), want) < TOL
 
@@ -153,16 +135,15 @@ def test_so3_fast_matches_engine(representation, convention, k, m):
                         convention=convention)
     t = queries(rng, np.asarray(s.times), outside=False)
     want = reference(s, t)
-    assert rel_err(js.fast_evaluate(s, t), want) < TOL
     assert rel_err(s(t), want) < TOL
     assert rel_err(js.evaluate_chunked(s, t, chunk=1000), want) < TOL
     # Outside [t_0, t_{n-1}] φ(τ) grows like |τ|^(2m+1) (2e8 at m = 4, half a segment out) and
     # scales the geodesic's angle, so rounding differences of order eps are amplified by it.
     out = np.concatenate([np.asarray(s.times[:1]) - 0.5, np.asarray(s.times[-1:]) + 0.5])
-    assert rel_err(js.fast_evaluate(s, out), reference(s, out)) < 1e-8
+    assert rel_err(s(out), reference(s, out)) < 1e-8
 
 
-def test_generic_fallback_sphere_and_product():
+def test_sphere_and_product_chunked():
     rng = np.random.default_rng(3)
     n = 7
     times = knot_times(rng, n)
@@ -172,8 +153,7 @@ def test_generic_fallback_sphere_and_product():
         jax.random.split(jax.random.key(1), n), p)
     s = js.interpolate(times, p, v, m=3, manifold=sphere)
     t = queries(rng, times)
-    assert not _fast.has_kernel(sphere)
-    assert rel_err(js.fast_evaluate(s, t), reference(s, t)) < TOL
+    assert rel_err(s(t), reference(s, t)) < TOL
     prod = Product(SO3(), Euclidean(3))
     pts = (SO3().random_point(jax.random.key(2), (n,)), jnp.asarray(rng.normal(size=(n, 3))))
     vel = (jnp.asarray(rng.normal(size=(n, 3))), jnp.asarray(rng.normal(size=(n, 3))))
@@ -184,11 +164,11 @@ def test_generic_fallback_sphere_and_product():
 def test_query_shapes_blocks_and_empty():
     s, rng = euclidean_spline(1, n=30)
     t = rng.uniform(-1, 40, size=(3, 2 * _fast.BLOCK + 5))  # several blocks, ragged end
-    out = js.fast_evaluate(s, t)
+    out = s(t)
     assert out.shape == (3, 2 * _fast.BLOCK + 5, 3)
     assert rel_err(out, reference(s, t)) < TOL
-    assert js.fast_evaluate(s, jnp.zeros((0,))).shape == (0, 3)
-    assert js.fast_evaluate(s, 0.25).shape == (3,)
+    assert s(jnp.zeros((0,))).shape == (0, 3)
+    assert s(0.25).shape == (3,)
     with pytest.raises(ValueError, match="chunk"):
         js.evaluate_chunked(s, t, chunk=0)
 
@@ -198,7 +178,7 @@ def test_so3_super_blocks(representation):
     s, rng = so3_spline(12, n=20, representation=representation)
     size = _fast.SUPER * _fast.BLOCK + 123  # two super-blocks, the second shifted back
     t = rng.uniform(float(s.times[0]), float(s.times[-1]), size)
-    assert rel_err(js.fast_evaluate(s, t), reference(s, t)) < TOL
+    assert rel_err(s(t), reference(s, t)) < TOL
     grid = _fast.sample_value(s, 50, True, block=200)  # several row blocks, column buffers
     assert rel_err(grid, reference(s, js.uniform_times(s, 50))) < TOL
 
@@ -214,7 +194,7 @@ def test_gradients_match_engine():
         return jax.grad(f, argnums=(0, 1, 2))(s.times, s.points, s.velocities)
 
     want = loss(reference)
-    assert rel_err(loss(lambda sp, tt: _fast.fast_value(sp, tt, 16)), want) < 1e-10
+    assert rel_err(loss(lambda sp, tt: _fast.value(sp, tt, 16)), want) < 1e-10
     assert rel_err(loss(lambda sp, tt: sp(tt)), want) < 1e-10
 
 
@@ -222,7 +202,7 @@ def test_vmap_over_a_batch_of_splines():
     batch = [euclidean_spline(i, n=8)[0] for i in range(3)]
     stacked = jax.tree.map(lambda *x: jnp.stack(x), *batch)
     t = jnp.linspace(-0.5, 9.0, 300)
-    got = jax.vmap(lambda sp: _fast.fast_value(sp, t, 64))(stacked)
+    got = jax.vmap(lambda sp: _fast.value(sp, t, 64))(stacked)
     for i, sp in enumerate(batch):
         assert rel_err(got[i], reference(sp, t)) < TOL
 
@@ -231,7 +211,7 @@ def test_float32_is_finite_and_close():
     s, rng = so3_spline(9, representation="quaternion")
     s32 = jax.tree.map(lambda x: x.astype(jnp.float32), s)
     t = queries(rng, np.asarray(s32.times), outside=False).astype(np.float32)
-    got = js.fast_evaluate(s32, t)
+    got = s32(t)
     assert got.dtype == jnp.float32 and np.all(np.isfinite(np.asarray(got)))
     s64 = jax.tree.map(lambda x: x.astype(jnp.float64), s32)  # the same (rounded) data
     assert rel_err(got, reference(s64, t.astype(np.float64))) < 1e-4  # float32 rounding
@@ -274,13 +254,3 @@ def test_sample_uniform_into_donated_buffer():
         js.sample_uniform(s, 11, out=jnp.zeros_like(want))
     with pytest.raises(ValueError, match="num_per_segment"):
         js.sample_uniform(s, 0)
-
-
-@pytest.mark.parametrize("name", ["jaxspline._fast", "jaxspline._knots", "jaxspline._sharding"])
-def test_docstring_examples(name):
-    import doctest
-    import importlib
-
-    module = importlib.import_module(name)
-    result = doctest.testmod(module, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
-    assert result.failed == 0 and result.attempted > 0

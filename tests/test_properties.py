@@ -28,9 +28,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import geodesic_angle
 from hypothesis import given
 from hypothesis import strategies as st
-from test_edge_matrix import _geodesic_angle
 
 import jaxspline as js
 from jaxspline.manifolds import SE3, SO, SO3, Euclidean, Product, Sphere
@@ -82,8 +82,12 @@ def _report(times, points, vel, new_point, new_vel, tq, manifold, m):
         return _tmap(lambda a: a[0], seg(t)), _tmap(lambda a: a[0], seg.velocity(t))
 
     left_p, left_v = jax.vmap(left_limit)(jnp.arange(1, N - 1))
+    # Both splines through one evaluation (vmap over the pair), so the bitwise comparison
+    # is of one program on two data sets, as a user's two calls of spline(t) are.
     changed = s.with_frame(2, new_point, new_vel)
-    values = s(tq)
+    pair = jax.tree.map(lambda a, b: jnp.stack([a, b]), s, changed)
+    values, changed_values = (
+        _tmap(lambda a, i=i: a[i], jax.vmap(lambda sp: sp(tq))(pair)) for i in (0, 1))
     return dict(
         knot_values=s(times),
         knot_velocities=s.velocity(times),
@@ -91,7 +95,7 @@ def _report(times, points, vel, new_point, new_vel, tq, manifold, m):
         left_v=left_v,
         values=values,
         on_manifold=jax.vmap(manifold.point_error)(values),
-        changed=changed(tq),
+        changed=changed_values,
     )
 
 
@@ -140,7 +144,7 @@ def _check_invariants(name, seed, speed, log_gaps, fractions):
     # velocities, like eps/(π − θ)²; SO(d >= 4) through its square roots), θ the angle of the
     # geodesic at a segment's end (the thorough run found 2e-11 / 7.5e-8 on SO(4) there)
     ends = _tmap(lambda a: np.asarray(a)[None], _segment_ends(times, points, vel, manifold=man))
-    gap = max(float(np.min(np.pi - _geodesic_angle(man, *ends))), 1e-300)
+    gap = max(float(np.min(np.pi - geodesic_angle(man, *ends))), 1e-300)
     eps = np.finfo(np.float64).eps
     tol_p = (1.0 + theta) * (1e-12 + 100 * eps / gap)
     tol_v = (1.0 + theta) * vscale * (1e-10 + 100 * eps / gap**2)

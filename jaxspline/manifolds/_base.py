@@ -18,6 +18,27 @@ Conventions
   ``project(p, a)`` the orthogonal projection of an ambient vector onto T_p M, returned in
   tangent coordinates. So the velocity in tangent coordinates is ``project(s, ṡ)`` and the
   covariant acceleration (Section 4.1) is ``project(s, s̈)``.
+
+Columns (structure of arrays)
+-----------------------------
+Batched evaluation runs on *columns*: a batch of N points is a tuple of 1-D arrays of length
+N (one per scalar field of the manifold's internal representation, e.g. the four quaternion
+components on SO3), and the formulas of ``component`` and ``geodesic`` act on such tuples
+elementwise. On XLA's CPU backend this layout is several times faster than vmapping the
+single-point formulas over ``(N, *point_shape)`` arrays, whose small minor axis does not
+vectorise. The interface:
+
+* ``to_columns(points)``: ``(..., *point_shape)`` -> a pytree of arrays of shape ``(...)``;
+  ``from_columns(columns)`` is its inverse (a right inverse where the internal representation
+  differs from the point's, e.g. quaternions for SO3 matrix points);
+  ``tangent_to_columns(v)``: ``(..., *tangent_shape)`` -> a pytree of ``(...)`` arrays.
+* ``component_columns(p, derivatives, dt)`` and ``geodesic_columns(p, q, w)``: the
+  formulas of ``component`` and ``geodesic`` on columns (``dt``, ``w`` broadcastable arrays).
+
+A manifold that writes these gets the fast path of every evaluator (``spline(t)``,
+``sample_uniform``, ``evaluate_chunked``, ...) with no edit elsewhere. The defaults here
+vmap the single-point methods over the columns, so a new manifold works before it has
+column formulas.
 """
 
 from __future__ import annotations
@@ -97,6 +118,55 @@ class Manifold(abc.ABC):
                 f"got {len(derivatives)} derivative arrays"
             )
         return self.exp(p, dt * derivatives[0])
+
+    # --- columns (structure of arrays; see the module docstring) --------------------------
+    #: True when output column c of ``component_columns``/``geodesic_columns`` depends only
+    #: on input column c (R^d). The evaluation layer then stacks the columns inside each
+    #: block instead of buffering them (a layout choice only; the values are the same).
+    coordinatewise: ClassVar[bool] = False
+
+    def to_columns(self, points: Array):
+        """``(..., *point_shape)`` -> a tuple of arrays of shape ``(...)``."""
+        shape = self.point_shape
+        flat = points.reshape(*points.shape[: points.ndim - len(shape)], -1)
+        return tuple(flat[..., c] for c in range(flat.shape[-1]))
+
+    def from_columns(self, columns) -> Array:
+        """Inverse of :meth:`to_columns`: a tuple of ``(...)`` arrays -> ``(..., *point_shape)``."""
+        out = jnp.stack(columns, axis=-1)
+        return out.reshape(*out.shape[:-1], *self.point_shape)
+
+    def tangent_to_columns(self, v: Array):
+        """``(..., *tangent_shape)`` -> a tuple of arrays of shape ``(...)``."""
+        shape = self.tangent_shape
+        flat = v.reshape(*v.shape[: v.ndim - len(shape)], -1)
+        return tuple(flat[..., c] for c in range(flat.shape[-1]))
+
+    def _tangent_from_columns(self, columns) -> Array:
+        out = jnp.stack(columns, axis=-1)
+        return out.reshape(*out.shape[:-1], *self.tangent_shape)
+
+    def _vmap_columns(self, fn, points, tangents, scalar):
+        """Default column method: vmap the single-point ``fn`` over the broadcast batch."""
+        batch = jnp.broadcast_shapes(
+            *(jnp.shape(x) for x in jax.tree.leaves((points, tangents, scalar)))
+        )
+        flat = lambda x: jnp.broadcast_to(x, batch).reshape(-1)  # noqa: E731
+        points = tuple(self.from_columns(jax.tree.map(flat, p)) for p in points)
+        tangents = tuple(self._tangent_from_columns(jax.tree.map(flat, d)) for d in tangents)
+        out = jax.vmap(fn)(points, tangents, flat(scalar))
+        return jax.tree.map(lambda x: x.reshape(batch), self.to_columns(out))
+
+    def component_columns(self, p, derivatives, dt):
+        """:meth:`component` on columns: ``p`` the point columns, ``derivatives`` a tuple
+        (orders 1..k) of tangent columns, ``dt`` an array broadcastable against them."""
+        return self._vmap_columns(
+            lambda ps, ds, x: self.component(ps[0], ds, x), (p,), tuple(derivatives), dt
+        )
+
+    def geodesic_columns(self, p, q, w):
+        """:meth:`geodesic` on columns (``w`` broadcastable against the columns)."""
+        return self._vmap_columns(lambda ps, _, x: self.geodesic(ps[0], ps[1], x), (p, q), (), w)
 
     # --- sampling and checks -------------------------------------------------------------
     @abc.abstractmethod

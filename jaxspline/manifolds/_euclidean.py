@@ -66,6 +66,17 @@ class Euclidean(Manifold):
             out = (out + derivatives[j - 1] / math.factorial(j)) * dt
         return p + out
 
+    # --- columns: every formula above is elementwise, so it runs on each coordinate column
+    coordinatewise: ClassVar[bool] = True
+
+    def component_columns(self, p, derivatives, dt):
+        return tuple(
+            self.component(pc, tuple(d[c] for d in derivatives), dt) for c, pc in enumerate(p)
+        )
+
+    def geodesic_columns(self, p, q, w):
+        return tuple(self.geodesic(a, b, w) for a, b in zip(p, q, strict=True))
+
     def random_point(self, key, shape=(), dtype=None):
         return jax.random.normal(key, (*shape, self.d), dtype=dtype or jnp.result_type(float))
 

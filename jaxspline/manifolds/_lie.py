@@ -32,6 +32,7 @@ import abc
 import dataclasses
 from typing import ClassVar
 
+import jax
 import jax.numpy as jnp
 
 from .._numerics import safe_norm
@@ -163,12 +164,19 @@ class MatrixLieGroup(Manifold):
           derivatives: ``(V,)`` or ``(V, W)``, each of ``tangent_shape``.
           dt: real time since the knot (scalar; negative for the right component).
         """
+        return self.exp(p, self.algebra_argument(derivatives, dt))
+
+    def algebra_argument(self, derivatives, dt):
+        """The Lie-algebra argument of a component: dt V (k = 1) or dt V + dt² W / 2 (k = 2).
+
+        ``derivatives`` holds arrays (one point) or tuples of columns (the batched layout);
+        ``dt`` broadcasts against them."""
         k = len(derivatives)
         if k == 1:
-            return self.exp(p, dt * derivatives[0])
+            return jax.tree.map(lambda v: dt * v, derivatives[0])
         if k == 2:
-            v, w = derivatives
-            return self.exp(p, dt * v + (0.5 * dt * dt) * w)
+            half = 0.5 * dt * dt
+            return jax.tree.map(lambda v, w: dt * v + half * w, *derivatives)
         raise ValueError(
             f"{type(self).__name__} accepts frames with velocities and accelerations "
             f"(k <= {self.max_order}); got {k} derivative arrays"

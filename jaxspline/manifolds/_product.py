@@ -128,6 +128,27 @@ class Product(Manifold):
             for i, (f, pi) in enumerate(zip(self.factors, p, strict=True))
         )
 
+    # --- columns: factor by factor (a tuple with one entry of columns per factor) ----------
+    def to_columns(self, points):
+        return self._map("to_columns", self._check(points, "points"))
+
+    def from_columns(self, columns):
+        return self._map("from_columns", columns)
+
+    def tangent_to_columns(self, v):
+        return self._map("tangent_to_columns", self._check(v, "v"))
+
+    def component_columns(self, p, derivatives, dt):
+        return tuple(
+            f.component_columns(pi, tuple(d[i] for d in derivatives), dt)
+            for i, (f, pi) in enumerate(zip(self.factors, p, strict=True))
+        )
+
+    def geodesic_columns(self, p, q, w):
+        return tuple(
+            f.geodesic_columns(pi, qi, w) for f, pi, qi in zip(self.factors, p, q, strict=True)
+        )
+
     # --- sampling and checks ----------------------------------------------------------------
     def random_point(self, key, shape=(), dtype=None):
         """A tuple of independent batches, entry i of shape ``(*shape, *point_shape[i])``."""

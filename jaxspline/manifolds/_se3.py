@@ -13,12 +13,21 @@ of twists.
 Closed forms (θ = ‖ω‖, Ω = hat(ω); all coefficients are functions of θ² with Taylor branches,
 so values and derivatives of every order are exact at ω = 0):
 
-* exp(ξ) = [[R, V v], [0, 1]] with Rodrigues' R and V = I + ((1 − cos θ)/θ²) Ω
-  + ((θ − sin θ)/θ³) Ω².
+* exp(ξ) = [[R, V v], [0, 1]] with R the rotation of the unit quaternion qexp(ω) and
+  V = I + ((1 − cos θ)/θ²) Ω + ((θ − sin θ)/θ³) Ω² (all from one sincos of θ/2).
 * log(g) = (ω, V⁻¹ t) with ω the SO3 log of R (through the quaternion; ‖ω‖ ≤ π) and
   V⁻¹ = I − Ω/2 + ((1 − (θ/2) cot(θ/2))/θ²) Ω². The Taylor branches use the right series
   (V = I + Ω/2 + Ω²/6 + ..., not R), so at ω = 0 the translation of exp has ∂t/∂ω = −hat(v)/2
   (the slip noted for jaxlie in shared/research/numerics-and-edge-cases.md §2).
+
+The formulas are written once, on columns: a pose is (q, t), a unit quaternion and a
+translation, each a tuple of arrays (:func:`se3_exp_columns`, :func:`se3_log_columns`,
+:func:`se3_compose_columns`) for the batched evaluation layer. The single-point interface
+keeps the homogeneous-matrix forms (``se3_exp``/``se3_log`` with Rodrigues' R, ``compose``,
+``inverse``, ``to_ambient``, ``project``): written through quaternions, ``se3_log`` lost an
+order of magnitude of float32 Jacobian accuracy at the Taylor switch
+(tests/test_lie_groups.py::test_taylor_switches_are_continuous_in_float32), so both forms
+stay, and tests/test_layouts.py holds them equal to 1e-12 in float64.
 
 ``project(p, a)`` (spatial) takes the se(3) part of a p⁻¹: ω from the skew part of its
 rotation block, v its translation column (body: of p⁻¹ a). It inverts ``to_ambient``.
@@ -40,7 +49,25 @@ from .._numerics import (
 )
 from ._base import Array
 from ._lie import MatrixLieGroup, matmul, rotation_error
-from ._so3 import _skew_vee3, hat3, quaternion_to_matrix, so3_exp, so3_log, vee3
+from ._so3 import (
+    _skew_vee3,
+    cross_columns,
+    hat3,
+    matrix_to_quaternion,
+    norm_sq_columns,
+    qconj_columns,
+    qexp_columns,
+    qlog_columns,
+    qmul_columns,
+    quaternion_matrix_columns,
+    quaternion_to_matrix,
+    rotate_columns,
+    so3_exp,
+    so3_log,
+    stack_matrix,
+    unstack,
+    vee3,
+)
 
 __all__ = ["SE3", "se3_exp", "se3_log"]
 
@@ -50,8 +77,59 @@ def _homogeneous(r: Array, t: Array) -> Array:
     return jnp.concatenate([jnp.concatenate([r, t[:, None]], axis=1), bottom[None]], axis=0)
 
 
+# --- the formulas on columns: a pose is (q, t), a unit quaternion and a translation ----------
+def se3_exp_columns(xi: tuple) -> tuple:
+    """Twist columns (ω₁, ω₂, ω₃, v₁, v₂, v₃) -> pose columns (q, t) of exp(hat(ξ)):
+    q = qexp(ω) and t = V v = v + a (ω × v) + b (ω × (ω × v)), a = (1 − cos θ)/θ²,
+    b = (θ − sin θ)/θ³ (functions of θ²)."""
+    omega, v = xi[:3], xi[3:]
+    t2 = norm_sq_columns(omega)
+    a, b = one_minus_cos_over_sq_sqrt(t2), x_minus_sin_over_cube_sqrt(t2)
+    c = cross_columns(omega, v)
+    d = cross_columns(omega, c)
+    t = tuple(vi + a * ci + b * di for vi, ci, di in zip(v, c, d, strict=True))
+    return qexp_columns(omega), t
+
+
+def se3_log_columns(g: tuple) -> tuple:
+    """Pose columns (q, t) -> twist columns (ω, v), ‖ω‖ ∈ [0, π]: ω = qlog(q) and
+    v = V⁻¹ t = t − (ω × t)/2 + c (ω × (ω × t)), c = (1 − (θ/2) cot(θ/2))/θ²."""
+    q, t = g
+    omega = qlog_columns(q)
+    c2 = half_cot_ratio_sqrt(norm_sq_columns(omega))
+    c = cross_columns(omega, t)
+    d = cross_columns(omega, c)
+    return (*omega, *(ti - 0.5 * ci + c2 * di for ti, ci, di in zip(t, c, d, strict=True)))
+
+
+def se3_compose_columns(a: tuple, b: tuple) -> tuple:
+    """(q_a, t_a) · (q_b, t_b) = (q_a ⊗ q_b, R_a t_b + t_a)."""
+    (qa, ta), (qb, tb) = a, b
+    moved = rotate_columns(qa, tb)
+    return qmul_columns(qa, qb), tuple(x + y for x, y in zip(moved, ta, strict=True))
+
+
+def se3_inverse_columns(g: tuple) -> tuple:
+    """(q, t)⁻¹ = (q*, −R(q*) t)."""
+    qc = qconj_columns(g[0])
+    return qc, tuple(-x for x in rotate_columns(qc, g[1]))
+
+
+def _pose_columns(g: Array) -> tuple:
+    """(..., 4, 4) -> pose columns (q, t)."""
+    return unstack(matrix_to_quaternion(g[..., :3, :3])), unstack(g[..., :3, 3])
+
+
+def _pose_matrix(g: tuple) -> Array:
+    """Pose columns (q, t) -> (..., 4, 4) homogeneous matrices."""
+    (r0, r1, r2), t = quaternion_matrix_columns(g[0]), g[1]
+    zero, one = jnp.zeros_like(t[0]), jnp.ones_like(t[0])
+    return stack_matrix(((*r0, t[0]), (*r1, t[1]), (*r2, t[2]), (zero, zero, zero, one)))
+
+
 def se3_exp(xi: Array) -> Array:
-    """(6,) twist (ω, v) -> (4, 4) homogeneous matrix exp(hat(ξ))."""
+    """(6,) twist (ω, v) -> (4, 4) homogeneous matrix exp(hat(ξ)) (matrix form for one point:
+    Rodrigues' R and the V matrix; :func:`se3_exp_columns` is the batched form, same maths)."""
     omega, v = xi[:3], xi[3:]
     t2 = jnp.sum(omega * omega)
     eye = jnp.eye(3, dtype=xi.dtype)
@@ -131,6 +209,30 @@ class SE3(MatrixLieGroup):
 
     def identity(self, dtype=None):
         return jnp.eye(4, dtype=dtype or jnp.result_type(float))
+
+    # --- columns (the batched layout; manifolds/_base.py): poses as (quaternion, translation)
+    def to_columns(self, points):
+        """Pose columns ((q_w, q_x, q_y, q_z), (t_x, t_y, t_z)) of ``(..., 4, 4)`` points
+        (the rotation block through :func:`~jaxspline.manifolds._so3.matrix_to_quaternion`)."""
+        return _pose_columns(points)
+
+    def from_columns(self, columns):
+        return _pose_matrix(columns)
+
+    def _exp_columns(self, p, xi):
+        e = se3_exp_columns(xi)
+        return se3_compose_columns(e, p) if self._spatial else se3_compose_columns(p, e)
+
+    def component_columns(self, p, derivatives, dt):
+        """exp(p, dt V) or, for k = 2, exp(p, dt V + dt² W / 2) (see :meth:`component`)."""
+        return self._exp_columns(p, self.algebra_argument(derivatives, dt))
+
+    def geodesic_columns(self, p, q, w):
+        """exp(p, w log(p, q)): e^{w B} p with B = Log(q p⁻¹) (spatial) or p e^{w B} with
+        B = Log(p⁻¹ q) (body)."""
+        pinv = se3_inverse_columns(p)
+        rel = se3_compose_columns(q, pinv) if self._spatial else se3_compose_columns(pinv, q)
+        return self._exp_columns(p, tuple(w * b for b in se3_log_columns(rel)))
 
     # --- sampling and checks ---
     def random_point(self, key, shape=(), dtype=None):

@@ -37,10 +37,8 @@ import jax.numpy as jnp
 
 from .._numerics import (
     atan2_sqrt_ratio,
-    cos_sqrt,
-    one_minus_cos_over_sq_sqrt,
+    cos_sinc_sqrt,
     safe_normalize,
-    sinc_sqrt,
 )
 from ._base import Array
 from ._lie import MatrixLieGroup, matmul, rotation_error
@@ -57,6 +55,15 @@ __all__ = [
     "quaternion_conjugate",
     "quaternion_to_matrix",
     "matrix_to_quaternion",
+    "unstack",
+    "qmul_columns",
+    "qconj_columns",
+    "qexp_columns",
+    "qlog_columns",
+    "rotate_columns",
+    "cross_columns",
+    "quaternion_matrix_columns",
+    "stack_matrix",
 ]
 
 _REPRESENTATIONS = ("matrix", "quaternion")
@@ -99,8 +106,10 @@ def so3_exp(omega: Array) -> Array:
     functions of θ² (exact derivatives of every order at ω = 0). Any ‖ω‖ (also > 2π).
     """
     t2 = jnp.sum(omega * omega, axis=-1)
-    a = sinc_sqrt(t2)[..., None, None]
-    b = one_minus_cos_over_sq_sqrt(t2)[..., None, None]
+    # From the half angle (one sincos): sin θ/θ = sinc(θ/2) cos(θ/2), (1 − cos θ)/θ² = ½ sinc²(θ/2).
+    cos_half, sinc_half = cos_sinc_sqrt(0.25 * t2)
+    a = (sinc_half * cos_half)[..., None, None]
+    b = (0.5 * sinc_half * sinc_half)[..., None, None]
     eye = jnp.eye(3, dtype=omega.dtype)
     # Ω² = ω ωᵀ − θ² I (no matrix product needed).
     omega_sq = omega[..., :, None] * omega[..., None, :] - t2[..., None, None] * eye
@@ -117,49 +126,121 @@ def so3_log(r: Array) -> Array:
     return quaternion_log(matrix_to_quaternion(r))
 
 
-# --- quaternions ------------------------------------------------------------------------------
+# --- quaternions: the formulas on columns (tuples of arrays), and array wrappers ---------------
+# Each formula is written once, on tuples of same-shape arrays (the components w, x, y, z of a
+# batch of quaternions, the components of a batch of vectors), so that it runs unchanged on
+# scalars (one point) and on 1-D columns (the batched evaluation layer). The array functions
+# below unstack their trailing axis, call the column formula and stack the result.
+def unstack(x: Array) -> tuple:
+    """(..., c) -> a tuple of c arrays (...): the columns of the trailing axis."""
+    return tuple(x[..., i] for i in range(x.shape[-1]))
+
+
+def qmul_columns(a: tuple, b: tuple) -> tuple:
+    """Hamilton product a ⊗ b of quaternions given as columns (w, x, y, z)."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return (
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    )
+
+
+def qconj_columns(q: tuple) -> tuple:
+    """(w, x, y, z) -> (w, −x, −y, −z): the inverse of a unit quaternion."""
+    w, x, y, z = q
+    return (w, -x, -y, -z)
+
+
+def qexp_columns(omega: tuple) -> tuple:
+    """Columns (ω₁, ω₂, ω₃) -> the unit quaternion (cos(θ/2), sin(θ/2) ω/θ), θ = ‖ω‖, both
+    parts functions of θ² (exact derivatives of every order at ω = 0)."""
+    o1, o2, o3 = omega
+    cos, sinc = cos_sinc_sqrt(0.25 * norm_sq_columns(omega))
+    s = 0.5 * sinc
+    return (cos, s * o1, s * o2, s * o3)
+
+
+def norm_sq_columns(v: tuple):
+    """‖v‖² of a 3-vector given as columns (written once, so that XLA merges the angle
+    computations of formulas that share it)."""
+    v1, v2, v3 = v
+    return v1 * v1 + v2 * v2 + v3 * v3
+
+
+def qlog_columns(q: tuple) -> tuple:
+    """Columns (w, x, y, z) -> ω with qexp(ω) = ±q/‖q‖, ‖ω‖ ∈ [0, π]: q is flipped to w ≥ 0
+    (the short way), then ω = (θ/‖v‖) v with θ = 2 atan2(‖v‖, w), the ratio from
+    :func:`~jaxspline._numerics.atan2_sqrt_ratio` (one arctan2; a Taylor branch at v = 0)."""
+    sign = jnp.where(q[0] < 0, -1.0, 1.0).astype(jnp.result_type(q[0]))
+    w, x, y, z = (sign * c for c in q)
+    ratio2 = 2.0 * atan2_sqrt_ratio(x * x + y * y + z * z, w)
+    return (ratio2 * x, ratio2 * y, ratio2 * z)
+
+
+def rotate_columns(q: tuple, v: tuple) -> tuple:
+    """R(q) v for a unit quaternion q and a vector v, as columns: v + 2 (w c + u × c) with
+    u the vector part of q and c = u × v."""
+    w, u = q[0], q[1:]
+    c = cross_columns(u, v)
+    d = cross_columns(u, c)
+    return tuple(vi + 2.0 * (w * ci + di) for vi, ci, di in zip(v, c, d, strict=True))
+
+
+def cross_columns(a: tuple, b: tuple) -> tuple:
+    """a × b for 3-vectors given as columns."""
+    a1, a2, a3 = a
+    b1, b2, b3 = b
+    return (a2 * b3 - a3 * b2, a3 * b1 - a1 * b3, a1 * b2 - a2 * b1)
+
+
+def quaternion_matrix_columns(q: tuple) -> tuple:
+    """Columns (w, x, y, z) of a nonzero quaternion -> the rows of its rotation matrix (a
+    tuple of three tuples of three columns), with s = 2/‖q‖² (an exact rotation of q/‖q‖)."""
+    w, x, y, z = q
+    n2 = w * w + x * x + y * y + z * z
+    s = 2.0 / jnp.where(n2 > 0, n2, 1.0)
+    xx, yy, zz = s * x * x, s * y * y, s * z * z
+    xy, xz, yz = s * x * y, s * x * z, s * y * z
+    wx, wy, wz = s * w * x, s * w * y, s * w * z
+    return (
+        (1.0 - (yy + zz), xy - wz, xz + wy),
+        (xy + wz, 1.0 - (xx + zz), yz - wx),
+        (xz - wy, yz + wx, 1.0 - (xx + yy)),
+    )
+
+
+def stack_matrix(rows: tuple) -> Array:
+    """Rows of column arrays (a tuple of tuples) -> an array (..., rows, cols)."""
+    return jnp.stack([jnp.stack(r, axis=-1) for r in rows], axis=-2)
+
+
 def quaternion_multiply(a: Array, b: Array) -> Array:
     """Hamilton product a ⊗ b of (..., 4) quaternions in (w, x, y, z) order."""
-    aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
-    bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
-    return jnp.stack(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ],
-        axis=-1,
-    )
+    return jnp.stack(qmul_columns(unstack(a), unstack(b)), axis=-1)
 
 
 def quaternion_conjugate(q: Array) -> Array:
     """(w, x, y, z) -> (w, −x, −y, −z): the inverse of a unit quaternion."""
-    return q * jnp.asarray([1.0, -1.0, -1.0, -1.0], dtype=q.dtype)
+    return jnp.stack(qconj_columns(unstack(q)), axis=-1)
 
 
 def quaternion_exp(omega: Array) -> Array:
     """(..., 3) -> (..., 4): the unit quaternion (cos(θ/2), sin(θ/2) ω/θ) of exp(hat(ω)),
     θ = ‖ω‖, with both parts as functions of θ² (exact derivatives at ω = 0). Not
     canonicalized: w < 0 when θ > π, so that t ↦ quaternion_exp(t ω) is continuous."""
-    quarter_t2 = 0.25 * jnp.sum(omega * omega, axis=-1)
-    w = cos_sqrt(quarter_t2)
-    v = (0.5 * sinc_sqrt(quarter_t2))[..., None] * omega
-    return jnp.concatenate([w[..., None], v], axis=-1)
+    return jnp.stack(qexp_columns(unstack(omega)), axis=-1)
 
 
 def quaternion_log(q: Array) -> Array:
     """(..., 4) -> (..., 3): ω with quaternion_exp(ω) = ±q/‖q‖ and ‖ω‖ ∈ [0, π].
 
     q is first flipped to w ≥ 0 (the short way), then θ = 2 atan2(‖v‖, w) and
-    ω = (θ/‖v‖) v, with θ/‖v‖ from :func:`~jaxspline._numerics.atan2_sqrt_ratio` (Taylor
-    branch at v = 0; no division by a small ‖v‖). Scale invariant, so q need not be unit.
+    ω = (θ/‖v‖) v (:func:`qlog_columns`). Scale invariant, so q need not be unit.
     """
-    sign = jnp.where(q[..., :1] < 0, -1.0, 1.0).astype(q.dtype)
-    q = sign * q
-    w, v = q[..., 0], q[..., 1:]
-    ratio = atan2_sqrt_ratio(jnp.sum(v * v, axis=-1), w)
-    return (2.0 * ratio)[..., None] * v
+    return jnp.stack(qlog_columns(unstack(q)), axis=-1)
 
 
 def quaternion_to_matrix(q: Array) -> Array:
@@ -167,20 +248,7 @@ def quaternion_to_matrix(q: Array) -> Array:
 
     Uses s = 2/‖q‖², so any nonzero q gives an exact rotation of q/‖q‖.
     """
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    n2 = jnp.sum(q * q, axis=-1)
-    s = 2.0 / jnp.where(n2 > 0, n2, 1.0)
-    xx, yy, zz = s * x * x, s * y * y, s * z * z
-    xy, xz, yz = s * x * y, s * x * z, s * y * z
-    wx, wy, wz = s * w * x, s * w * y, s * w * z
-    return jnp.stack(
-        [
-            jnp.stack([1.0 - (yy + zz), xy - wz, xz + wy], axis=-1),
-            jnp.stack([xy + wz, 1.0 - (xx + zz), yz - wx], axis=-1),
-            jnp.stack([xz - wy, yz + wx, 1.0 - (xx + yy)], axis=-1),
-        ],
-        axis=-2,
-    )
+    return stack_matrix(quaternion_matrix_columns(unstack(q)))
 
 
 def matrix_to_quaternion(r: Array) -> Array:
@@ -224,6 +292,16 @@ class SO3(MatrixLieGroup):
         velocities (3, 3) matrices ṡ) or ``"quaternion"`` (points are (4,) unit quaternions
         (w, x, y, z); ambient velocities q̇ = ½ (0, ω) ⊗ q (spatial) or ½ q ⊗ (0, ω) (body)).
         Keyword-only. Both give the same rotation curves.
+
+    Batched evaluation (``spline(t)``, the column layout) computes in unit quaternions in
+    both representations: matrix points are read through :func:`matrix_to_quaternion` and
+    results returned through :func:`quaternion_to_matrix`. So, with matrix points, the
+    gradient of a spline value with respect to the 3x3 entries of a knot point is the
+    gradient with respect to its quaternion pulled back through ``matrix_to_quaternion``
+    (tests/test_layouts.py). Along tangent directions (δR = hat(η) R, spatial) it equals the
+    derivative of the matrix formulas (the row layout, ``spline(t, layout="rows")``); its
+    normal part is that of Shepperd's conversion, so use the tangent part (e.g.
+    vee(skew(G Rᵀ))) as the Riemannian gradient.
 
     Tangent coordinates: ω ∈ R³, shape (3,), in both representations (``hat``/``vee`` map
     to and from 3x3 skew matrices in both). ``inner`` is the Euclidean product of ω (half the
@@ -304,6 +382,36 @@ class SO3(MatrixLieGroup):
         Quaternion: 2 × the vector part of a (orthogonal projection onto pure quaternions)."""
         return 2.0 * a[1:] if self._quat else _skew_vee3(a)
 
+    # --- columns (the batched layout; manifolds/_base.py) ---
+    # Both representations compute in unit quaternions: matrix points are converted at the
+    # knots (matrix_to_quaternion) and the results back (quaternion_to_matrix).
+    def to_columns(self, points):
+        """Quaternion columns (w, x, y, z) of ``(..., *point_shape)`` points (matrix points
+        through :func:`matrix_to_quaternion`)."""
+        return unstack(points if self._quat else matrix_to_quaternion(points))
+
+    def from_columns(self, columns):
+        if self._quat:
+            return jnp.stack(columns, axis=-1)
+        return stack_matrix(quaternion_matrix_columns(columns))
+
+    def _act_columns(self, g, p):
+        return qmul_columns(g, p) if self._spatial else qmul_columns(p, g)
+
+    def _exp_columns(self, p, xi):
+        return self._act_columns(qexp_columns(xi), p)
+
+    def component_columns(self, p, derivatives, dt):
+        """exp(p, dt V) or, for k = 2, exp(p, dt V + dt² W / 2) (see :meth:`component`)."""
+        return self._exp_columns(p, self.algebra_argument(derivatives, dt))
+
+    def geodesic_columns(self, p, q, w):
+        """exp(p, w log(p, q)): e^{w B} p with B = Log(q p⁻¹) (spatial, eq. 16–17) or
+        p e^{w B} with B = Log(p⁻¹ q) (body)."""
+        pc = qconj_columns(p)
+        rel = qmul_columns(q, pc) if self._spatial else qmul_columns(pc, q)
+        return self._exp_columns(p, tuple(w * b for b in qlog_columns(rel)))
+
     # --- conversions of points of this manifold ---
     def to_matrix(self, p: Array) -> Array:
         """A point (either representation, any batch shape) as a rotation matrix."""
@@ -321,3 +429,4 @@ class SO3(MatrixLieGroup):
         if self._quat:
             return jnp.abs(jnp.sqrt(jnp.sum(p * p)) - 1.0)
         return rotation_error(p)
+

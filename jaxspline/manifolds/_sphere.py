@@ -11,11 +11,13 @@ import jax.numpy as jnp
 from .._numerics import (
     antipode_tol,
     chord_angle_sq,
-    cos_sqrt,
+    cos_sinc_sqrt,
     safe_normalize,
     sinc_sqrt,
+    sincos,
 )
 from ._base import Manifold
+from ._so3 import unstack
 
 __all__ = ["Sphere"]
 
@@ -86,69 +88,93 @@ class Sphere(Manifold):
     def dim(self):
         return self.d
 
-    # --- geometry -------------------------------------------------------------------------
-    def exp(self, p, v):
-        """Eq. (29) at time 1: ``cos‖v‖ p + (sin‖v‖/‖v‖) v``, renormalised.
+    # --- geometry: the formulas on columns (tuples of d + 1 arrays), and one-point wrappers --
+    def exp_columns(self, p, v):
+        """Eq. (29) at time 1 on columns: ``cos‖v‖ p + (sin‖v‖/‖v‖) v``, renormalised.
 
-        p: (d+1,) unit vector; v: (d+1,) with ⟨p, v⟩ = 0. Returns (d+1,). Exact (with the
-        identity Jacobian in v) at v = 0.
-        """
-        theta2 = jnp.sum(v * v)
-        return safe_normalize(cos_sqrt(theta2) * p + sinc_sqrt(theta2) * v)
+        p: unit vectors; v: tangents (⟨p, v⟩ = 0); each a tuple of d + 1 arrays. Exact (with
+        the identity Jacobian in v) at v = 0."""
+        cos, sinc = cos_sinc_sqrt(_dot(v, v))
+        return _normalize(tuple(cos * a + sinc * b for a, b in zip(p, v, strict=True)))
 
     def _angle(self, p, q):
-        """Unit p̂, q̂, θ² and the cut-locus mask for two points."""
-        p, q = safe_normalize(p), safe_normalize(q)
-        diff = q - p
-        a2 = jnp.sum(diff * diff)
-        b2 = jnp.sum((q + p) ** 2)
-        theta2 = chord_angle_sq(a2, b2)
-        cut = b2 < antipode_tol(p) ** 2
+        """Unit p̂, q̂, q̂ − p̂, θ² and the cut-locus mask for two points (columns)."""
+        p, q = _normalize(p), _normalize(q)
+        diff = tuple(b - a for a, b in zip(p, q, strict=True))
+        b2 = sum((a + b) ** 2 for a, b in zip(p, q, strict=True))
+        theta2 = chord_angle_sq(_dot(diff, diff), b2)
+        cut = b2 < antipode_tol(p[0]) ** 2
         return p, q, diff, theta2, cut
 
     def _cut_direction(self, p):
-        """e(p): the unit vector orthogonal to p built from the axis least aligned with p."""
-        k = jnp.argmin(jnp.abs(p))
-        axis = jax.nn.one_hot(k, p.shape[-1], dtype=p.dtype)
-        return safe_normalize(axis - p[k] * p)
+        """e(p): the unit vector orthogonal to p built from the axis e_k least aligned with p
+        (k = argmin |p_k|, the first index on ties): normalize(e_k − p_k p)."""
+        best, pk = jnp.abs(p[0]), p[0]
+        k = jnp.zeros(jnp.shape(p[0]), jnp.int32)
+        for i in range(1, len(p)):
+            better = jnp.abs(p[i]) < best
+            best = jnp.where(better, jnp.abs(p[i]), best)
+            pk = jnp.where(better, p[i], pk)
+            k = jnp.where(better, i, k)
+        return _normalize(tuple(jnp.where(k == i, 1.0, 0.0) - pk * a for i, a in enumerate(p)))
 
-    def log(self, p, q):
-        """Inverse of :meth:`exp`: ``θ (q − (p·q) p) / sin θ`` (principal branch, ‖log‖ <= π).
-
-        p, q: (d+1,) unit vectors. Returns the tangent (d+1,) at p. The ratio θ/sin θ is
-        evaluated as 1/sinc(θ) from θ² (no division by a norm), and the tangent part is formed
-        as ``(q − p) − ⟨p, q − p⟩ p`` to keep its relative accuracy when q ≈ p. Antipodal
-        inputs follow the cut-locus policy of the class docstring.
-        """
+    def log_columns(self, p, q):
+        """Inverse of :meth:`exp_columns`: ``θ (q − (p·q) p) / sin θ`` (principal branch,
+        ‖log‖ <= π). The ratio θ/sin θ is evaluated as 1/sinc(θ) from θ² (no division by a
+        norm), and the tangent part is formed as ``(q − p) − ⟨p, q − p⟩ p`` to keep its
+        relative accuracy when q ≈ p. Antipodal inputs follow the cut-locus policy of the
+        class docstring."""
         p, q, diff, theta2, cut = self._angle(p, q)
-        u = diff - jnp.dot(p, diff) * p
-        regular = u / sinc_sqrt(jnp.where(cut, 0.0, theta2))
+        pd = _dot(p, diff)
+        sinc = sinc_sqrt(jnp.where(cut, 0.0, theta2))
         theta = jnp.sqrt(jnp.where(cut, theta2, 1.0))
-        out = jnp.where(cut, theta * self._cut_direction(p), regular)
+        e = self._cut_direction(p)
+        out = tuple(
+            jnp.where(cut, theta * ei, (di - pd * pi) / sinc)
+            for pi, di, ei in zip(p, diff, e, strict=True)
+        )
         # A second Gram-Schmidt pass: 1/sinc θ amplifies the rounding of u up to ~20x near π.
-        return out - jnp.dot(p, out) * p
+        po = _dot(p, out)
+        return tuple(oi - po * pi for oi, pi in zip(out, p, strict=True))
 
-    def geodesic(self, p, q, w):
-        """Slerp, eq. (30): ``sin((1−w)θ)/sin θ · p + sin(wθ)/sin θ · q``, renormalised.
-
-        p, q: (d+1,) unit vectors; w: scalar (w = 0 gives p, w = 1 gives q exactly; other w
-        extrapolate along the great circle). The weights are written as
-        ``(1−w) sinc((1−w)θ)/sinc(θ)`` and ``w sinc(wθ)/sinc(θ)``, functions of θ² only, so
-        p = q, points 1e-7 apart and float32 inputs give exact, finite values and gradients.
-        Antipodal inputs follow the cut-locus policy of the class docstring.
-        """
+    def geodesic_columns(self, p, q, w):
+        """Slerp, eq. (30), on columns: ``sin((1−w)θ)/sin θ · p + sin(wθ)/sin θ · q``,
+        renormalised (w = 0 gives p, w = 1 gives q exactly; other w extrapolate along the
+        great circle). The weights are written as ``(1−w) sinc((1−w)θ)/sinc(θ)`` and
+        ``w sinc(wθ)/sinc(θ)``, functions of θ² only, so p = q, points 1e-7 apart and float32
+        inputs give exact, finite values and gradients. Antipodal inputs follow the cut-locus
+        policy of the class docstring."""
         p, q, _, theta2, cut = self._angle(p, q)
-        w = jnp.asarray(w, dtype=jnp.result_type(p, w))
         theta2_safe = jnp.where(cut, 0.0, theta2)
         denom = sinc_sqrt(theta2_safe)
         u = 1.0 - w
         a = u * sinc_sqrt(u * u * theta2_safe) / denom
         b = w * sinc_sqrt(w * w * theta2_safe) / denom
-        regular = a * p + b * q
-        policy = (
-            jnp.cos(math.pi * w) * p + jnp.sin(math.pi * w) * self._cut_direction(p) + w * (p + q)
-        )
-        return safe_normalize(jnp.where(cut, policy, regular))
+        sin_pw, cos_pw = sincos(math.pi * w)
+        e = self._cut_direction(p)
+        return _normalize(tuple(
+            jnp.where(cut, cos_pw * pi + sin_pw * ei + w * (pi + qi), a * pi + b * qi)
+            for pi, qi, ei in zip(p, q, e, strict=True)
+        ))
+
+    def component_columns(self, p, derivatives, dt):
+        """Eq. (32) on columns: ``exp(p, dt v)`` (k = 1)."""
+        if len(derivatives) != 1:
+            return super().component_columns(p, derivatives, dt)  # raises the k = 1 error
+        return self.exp_columns(p, tuple(dt * v for v in derivatives[0]))
+
+    def exp(self, p, v):
+        """Eq. (29) at time 1 (:meth:`exp_columns`): p, v of shape (d+1,); returns (d+1,)."""
+        return jnp.stack(self.exp_columns(unstack(p), unstack(v)), axis=-1)
+
+    def log(self, p, q):
+        """Inverse of :meth:`exp` (:meth:`log_columns`); p, q: (d+1,) unit vectors."""
+        return jnp.stack(self.log_columns(unstack(p), unstack(q)), axis=-1)
+
+    def geodesic(self, p, q, w):
+        """Slerp, eq. (30) (:meth:`geodesic_columns`); p, q: (d+1,); w: scalar."""
+        w = jnp.asarray(w, dtype=jnp.result_type(p, w))
+        return jnp.stack(self.geodesic_columns(unstack(p), unstack(q), w), axis=-1)
 
     def to_ambient(self, p, v):
         """Tangents are already ambient vectors: returns v."""
@@ -177,3 +203,15 @@ class Sphere(Manifold):
     def tangent_error(self, p, v):
         """|⟨p, v⟩|."""
         return jnp.abs(jnp.dot(p, v))
+
+
+def _dot(a: tuple, b: tuple):
+    """⟨a, b⟩ of vectors given as columns."""
+    return sum(x * y for x, y in zip(a, b, strict=True))
+
+
+def _normalize(x: tuple) -> tuple:
+    """x / ‖x‖ on columns; 0 (with finite derivatives) where x = 0 (as ``safe_normalize``)."""
+    sq = _dot(x, x)
+    root = jnp.sqrt(jnp.where(sq > 0, sq, 1.0))
+    return tuple(c / root for c in x)
