@@ -173,10 +173,7 @@ def row_value(spline, t):
     shape = t.shape
     idx, tau, h = _locate(spline, t.reshape(-1))
     man, phi = spline.manifold, spline.smoothing
-    take = lambda i: lambda x: x[i]  # noqa: E731
-    p0, p1 = jax.tree.map(take(idx), spline.points), jax.tree.map(take(idx + 1), spline.points)
-    d0 = tuple(jax.tree.map(take(idx), d) for d in spline.derivatives)
-    d1 = tuple(jax.tree.map(take(idx + 1), d) for d in spline.derivatives)
+    p0, d0, p1, d1 = spline._frames(idx)
     out = jax.vmap(lambda *a: segment_point(man, phi, *a))(p0, d0, p1, d1, h, tau)
     return jax.tree.map(lambda x: x.reshape(*shape, *x.shape[1:]), out)
 

@@ -127,9 +127,7 @@ class Manifold(abc.ABC):
 
     def to_columns(self, points: Array):
         """``(..., *point_shape)`` -> a tuple of arrays of shape ``(...)``."""
-        shape = self.point_shape
-        flat = points.reshape(*points.shape[: points.ndim - len(shape)], -1)
-        return tuple(flat[..., c] for c in range(flat.shape[-1]))
+        return _split(points, self.point_shape)
 
     def from_columns(self, columns) -> Array:
         """Inverse of :meth:`to_columns`: a tuple of ``(...)`` arrays -> ``(..., *point_shape)``."""
@@ -138,9 +136,7 @@ class Manifold(abc.ABC):
 
     def tangent_to_columns(self, v: Array):
         """``(..., *tangent_shape)`` -> a tuple of arrays of shape ``(...)``."""
-        shape = self.tangent_shape
-        flat = v.reshape(*v.shape[: v.ndim - len(shape)], -1)
-        return tuple(flat[..., c] for c in range(flat.shape[-1]))
+        return _split(v, self.tangent_shape)
 
     def _tangent_from_columns(self, columns) -> Array:
         out = jnp.stack(columns, axis=-1)
@@ -199,3 +195,9 @@ def default_atol(x) -> float:
     leaves = jax.tree.leaves(x)
     dt = jnp.result_type(*leaves) if leaves else jnp.float64
     return 1e-4 if dt in (jnp.float32, jnp.float16, jnp.bfloat16) else 1e-9
+
+
+def _split(x: Array, shape: tuple) -> tuple:
+    """``(..., *shape)`` -> the tuple of its ``prod(shape)`` scalar fields, each ``(...)``."""
+    flat = x.reshape(*x.shape[: x.ndim - len(shape)], -1)
+    return tuple(flat[..., c] for c in range(flat.shape[-1]))
