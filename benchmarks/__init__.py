@@ -11,9 +11,12 @@ Topics (modules): ``decasteljau`` (two-step vs generalized de Casteljau, m = 1..
 scipy RotationSpline / Slerp and the ``splines`` package), ``manifolds`` (every manifold:
 column layout vs row layout vs RotationSpline), ``grid`` (uniform-grid sampling vs a
 memory-bandwidth roofline), ``batched`` (10^4 SE3 trajectories x 10^3 samples, sharded
-evaluation), ``memory`` (10^7 points in bounded memory), ``compile`` (jit compile times).
+evaluation), ``memory`` (10^7 points in bounded memory), ``compile`` (jit compile times),
+``derivatives`` (first call of ``tune`` and of energy gradients, time jets vs nested forward
+mode, a fresh process per cell).
 """
 
 TOPICS = (
     "decasteljau", "euclidean", "rotations", "manifolds", "grid", "batched", "memory", "compile",
+    "derivatives",
 )

@@ -13,6 +13,9 @@ cancellation error of the closed form are both below the dtype's unit roundoff a
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
+
 import jax
 import jax.numpy as jnp
 
@@ -132,11 +135,29 @@ def _sincos64_jvp(primals, tangents):
     return (sin, cos), (cos * dx, -sin * dx)
 
 
+# Taylor mode (jax.experimental.jet) does not process custom_jvp rules (it leaks tracers
+# through them), so while a function is traced for jet the kernel gives way to jnp.sin and
+# jnp.cos, which jet expands with its own rules (jaxspline/_jets.py sets this flag).
+_TAYLOR_MODE = contextvars.ContextVar("jaxspline_taylor_mode", default=False)
+
+
+@contextlib.contextmanager
+def taylor_mode():
+    """Trace the formulas for ``jax.experimental.jet``: :func:`sincos` uses ``jnp.sin`` and
+    ``jnp.cos`` (no custom_jvp) inside this context."""
+    token = _TAYLOR_MODE.set(True)
+    try:
+        yield
+    finally:
+        _TAYLOR_MODE.reset(token)
+
+
 def sincos(x):
     """(sin x, cos x), elementwise: the vectorisable kernel above in float64, ``jnp.sin`` and
-    ``jnp.cos`` in other dtypes. Derivatives of every order (cos, −sin)."""
+    ``jnp.cos`` in other dtypes (and under :func:`taylor_mode`). Derivatives of every order
+    (cos, −sin)."""
     x = jnp.asarray(x)
-    if x.dtype == jnp.float64:
+    if x.dtype == jnp.float64 and not _TAYLOR_MODE.get():
         return _sincos64(x)
     return jnp.sin(x), jnp.cos(x)
 
@@ -262,6 +283,12 @@ def atan2_sqrt_ratio(y2, x):
     degenerate = ~narrow & (y2 <= 0)
     plain = tiny | degenerate
     root = jnp.sqrt(jnp.where(plain, 1.0, y2))
-    general = jnp.arctan2(root, jnp.where(plain, 1.0, x)) / root
+    x_gen = jnp.where(plain, 1.0, x)
+    # atan2(√y2, x) from one arctan2 whose second argument is the larger one (π/2 − atan2(x,
+    # √y2) above π/4): the same accuracy, and Taylor mode (jet's atan2 rule divides by the
+    # second argument) stays finite at x = 0 (rotations by π, antipodal points).
+    swap = x_gen < root
+    at = jnp.arctan2(jnp.where(swap, x_gen, root), jnp.where(swap, root, x_gen))
+    general = jnp.where(swap, 0.5 * jnp.pi - at, at) / root
     return jnp.where(tiny, _series(tiny, u, _ATAN_SERIES) / x_safe,
                      jnp.where(degenerate, 0.0, general))

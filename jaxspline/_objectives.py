@@ -13,29 +13,31 @@ Conventions
   polynomials of degree <= 2·nodes − 1 exactly on each segment.
 * Norms on a manifold are ``manifold.inner`` of tangent coordinates (for SO3 with ṡ = hat(ξ) s,
   whatever metric the manifold defines on ξ; in R^d the Euclidean norm).
-* Derivatives of order j on a manifold are *covariant* (the Levi-Civita connection of the
-  metric induced by the embedding that ``manifold.project`` projects from, Section 4.1):
+* Derivatives of order j on a manifold are *covariant*: V_j = D^{j−1} ṡ/dt^{j−1} in tangent
+  coordinates, for the Levi-Civita connection of the metric induced by the embedding that
+  ``manifold.project`` projects from (Section 4.1):
 
   - j = 1: ṡ in tangent coordinates, ``project(s, ds/dt)`` (= ``spline.velocity``);
   - j = 2: the covariant acceleration D ṡ/dt = ``project(s, s̈)``
     (= ``spline.covariant_acceleration``);
-  - j = 3: the covariant jerk D²ṡ/dt² = ``project(s, dA/dt)`` where
-    A(t) = ``to_ambient(s, project(s, s̈))`` is the covariant-acceleration field written in the
-    ambient space. This is the covariant derivative of the field D ṡ/dt along s (not the
-    projection of the ambient third derivative, which differs by curvature terms).
+  - j >= 3: V_j = ``project(s, dA/dt)`` where A(t) = ``to_ambient(s, V_{j−1})`` is the field
+    V_{j−1} written in the ambient space: the covariant jerk (j = 3) and snap (j = 4), the
+    covariant derivatives of the fields D ṡ/dt, D²ṡ/dt² along s (not the projections of the
+    ambient derivatives, which differ by curvature terms); ``spline.covariant_derivative``.
 
-  In R^d all three reduce to the ordinary derivatives s', s'', s'''.
+  In R^d they reduce to the ordinary derivatives s^(j).
   On SO3 and SO(d) (the Frobenius metric is bi-invariant) and on spheres these are the
   Levi-Civita derivatives. SE3 has no bi-invariant metric: there the same formulas use SE3's
   ``project`` (the se(3) part of a p⁻¹, spatial convention) and ``inner`` (the Euclidean
   norm of twists): a well-defined objective, not a Riemannian covariant derivative.
+* Objectives are evaluated on the (segment, τ) grid: fixed nodes per segment, each from its
+  segment's two frames (no knot search).
 
 Cost. In R^d the exact energies are a few small matrix products. On curved manifolds the
-time derivatives are nested forward-mode autodiff of the whole evaluation at every node, so
-program size grows steeply with the order j. Measured on 2 shared CPU cores (Sphere(2), 4
-knots): compiling ``energy`` takes ~2 s (j = 1), ~4 s (j = 2), ~7 s (j = 3); its *gradient*
-~11 s (j = 1), ~26 s (j = 2) and several minutes (j = 3). Tuning for the covariant jerk on a
-curved manifold is therefore impractical; its values are cheap.
+derivatives at every node are one Taylor-mode time jet of the segment formulas
+(jaxspline/_jets.py), whose program grows like j² in the order (nested forward mode grew like
+2^j). benchmarks/README.md ("Derivatives in closed form") gives the compile times of the
+energies, their gradients and ``tune`` per manifold and order.
 """
 
 from __future__ import annotations
@@ -46,6 +48,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._jets import covariant_derivatives, segment_jet
 from .manifolds._euclidean import Euclidean
 
 __all__ = [
@@ -83,13 +86,6 @@ def _gauss_legendre(nodes: int, dtype):
     return jnp.asarray((x + 1.0) / 2.0, dtype=dtype), jnp.asarray(w / 2.0, dtype=dtype)
 
 
-def _segment_times(spline, tau):
-    """Real times t_i + h_i τ_k, shape ``(n − 1, len(tau))``, and h, shape ``(n − 1,)``."""
-    times = spline.times
-    h = times[1:] - times[:-1]
-    return times[:-1, None] + h[:, None] * tau[None, :], h
-
-
 def _quadrature(spline, order, transform, nodes):
     """Σ_i h_i Σ_k w_k F(‖D^j s‖²(t_i + h_i τ_k)) with F = ``transform``, j = ``order``."""
     nodes = _check_int("nodes", nodes, 1)
@@ -107,11 +103,12 @@ def _uniform_sq_norm(spline, order, samples):
 
 
 def _sq_norm_at(spline, tau, order):
-    """‖D^j s‖² at τ = ``tau`` (q,) on every segment: ``(n − 1, q)``.
+    """‖D^j s‖² at τ = ``tau`` (q,) on every segment: ``(n − 1, q)``, on the (segment, τ) grid
+    (no knot search).
 
-    R^d: from the segment polynomials in τ (Remark 3.2), s^(j) = h^{−j} q^(j)(τ), evaluated at
-    the fixed nodes (no knot search). Manifolds: at the real times t_i + h_i τ through the
-    spline's evaluation (see :func:`_covariant_sq_norm`).
+    R^d: from the segment polynomials in τ (Remark 3.2), s^(j) = h^{−j} q^(j)(τ). Manifolds:
+    the time jet of every segment at the nodes and its covariant derivative (see
+    :func:`_covariant_sq_norm`).
     """
     if isinstance(spline.manifold, Euclidean):
         c = spline.segment_coefficients(real_time=False)  # (N, D + 1, d)
@@ -120,8 +117,7 @@ def _sq_norm_at(spline, tau, order):
         powers = tau[:, None] ** jnp.arange(b.shape[1], dtype=tau.dtype)[None, :]  # (q, K)
         d = jnp.einsum("qa,nad->nqd", powers, b) * (h ** (-order))[:, None, None]
         return jnp.sum(d * d, axis=-1)
-    t, _ = _segment_times(spline, tau)
-    return _covariant_sq_norm(spline, t.reshape(-1), order).reshape(t.shape)
+    return _covariant_sq_norm(spline, tau, order)
 
 
 def _tau_derivative_coefficients(c, order):
@@ -133,53 +129,25 @@ def _tau_derivative_coefficients(c, order):
     return c[:, order:, :] * jnp.asarray(mult, dtype=c.dtype)[None, :, None]
 
 
-def _jet(spline, t, order):
-    """[s, ds/dt, ..., d^order s/dt^order] at flat times ``t`` (N,), by nested forward mode."""
-
-    def lift(f):
-        def g(x):
-            primal, tangent = jax.jvp(f, (x,), (jnp.ones_like(x),))
-            return (*primal, tangent[-1])
-
-        return g
-
-    # Nested forward mode differentiates the row layout: its programs compile ~3x faster
-    # than the column layout's under jvp-of-jvp and grad (measured: SO3 grad of energy(2)).
-    f = lambda x: (spline(x, layout="rows"),)  # noqa: E731
-    for _ in range(order):
-        f = lift(f)
-    return list(f(t))
-
-
-def _vmap(fn, *args):
-    return jax.vmap(fn)(*args)
-
-
-def _covariant_sq_norm(spline, t, order):
-    """‖D^j s‖² at flat times ``t`` (N,) for j = order, on a non-Euclidean manifold (see the
-    module docstring): nested forward-mode derivatives of ``spline(t)`` in t."""
+def _covariant_sq_norm(spline, tau, order):
+    """‖V_j‖² (j = ``order``, the covariant derivative of jaxspline/_jets.py) at the nodes
+    ``tau`` (q,) of every segment, ``(n − 1, q)``, on a non-Euclidean manifold: one Taylor-mode
+    jet of order j per node, from the segment's two frames."""
     man = spline.manifold
     if order == 0:
         raise ValueError("energy: `order` must be >= 1 on a manifold (order 0 has no meaning)")
-    if order in (1, 2):
-        jet = _jet(spline, t, order)
-        s = jet[0]
-        v = _vmap(man.project, s, jet[order])
-        return _vmap(man.inner, s, v, v)
-    if order == 3:
+    n = spline.num_knots
+    p0, d0, p1, d1 = spline._frames(jnp.arange(n - 1))
+    h = spline.times[1:] - spline.times[:-1]
+    phi = spline.smoothing
 
-        def field(x):
-            s, _, sdd = _jet(spline, x, 2)
-            acc = _vmap(man.project, s, sdd)
-            return s, _vmap(man.to_ambient, s, acc)
+    def sq_norm(p0, d0, p1, d1, h, x):
+        jet = segment_jet(man, phi, p0, d0, p1, d1, h, x, order)
+        v = covariant_derivatives(man, jet, order)[-1]
+        return man.inner(jet[0], v, v)
 
-        (s, _), (_, dacc) = jax.jvp(field, (t,), (jnp.ones_like(t),))
-        jerk = _vmap(man.project, s, dacc)
-        return _vmap(man.inner, s, jerk, jerk)
-    raise ValueError(
-        f"energy: `order` must be 1, 2 or 3 on {man!r} (velocity, covariant acceleration, "
-        f"covariant jerk); got {order}. Any order is available in R^d."
-    )
+    per_node = jax.vmap(sq_norm, in_axes=(None, None, None, None, None, 0))
+    return jax.vmap(per_node, in_axes=(0, 0, 0, 0, 0, None))(p0, d0, p1, d1, h, tau)
 
 
 def _safe_sqrt(x):
@@ -209,9 +177,10 @@ def energy(spline, order: int = 2, *, nodes: int | None = None):
 
     Args:
       spline: a :class:`~jaxspline.Spline` (any manifold).
-      order: j. R^d: any j >= 0 (1 velocity, 2 acceleration, 3 jerk, 4 snap). Manifolds:
-        1 (∫‖ṡ‖²), 2 (covariant acceleration ∫‖D ṡ/dt‖², Section 4.1) or 3 (covariant jerk
-        ∫‖D²ṡ/dt²‖²; see the module docstring for what is computed).
+      order: j. R^d: any j >= 0 (1 velocity, 2 acceleration, 3 jerk, 4 snap). Manifolds: any
+        j >= 1, the covariant derivative V_j (1 ∫‖ṡ‖², 2 covariant acceleration ∫‖D ṡ/dt‖²
+        (Section 4.1), 3 covariant jerk, 4 covariant snap; see the module docstring for what
+        is computed).
       nodes: Gauss–Legendre nodes per segment. ``None``: in R^d the **exact** integral of the
         segment polynomials (below); on manifolds 16 nodes per segment.
 

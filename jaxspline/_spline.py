@@ -22,6 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _fast, _taylor
+from ._jets import covariant_derivatives, segment_jet
 from ._knots import locate
 from ._smoothing import Smoothing
 from ._smoothing import smoothing as _make_smoothing
@@ -160,20 +161,35 @@ class Spline:
         """d^j s/dt^j of the embedded point at ``t``, shape like ``self(t)``.
 
         R^d: exact, any order, by the Leibniz formula (eq. 8) on the Taylor components.
-        Other manifolds: nested forward-mode autodiff in t (exact up to rounding), any order.
+        Other manifolds: the time jet of the segment formulas in Taylor mode
+        (jaxspline/_jets.py; exact up to rounding), any order.
         """
-        if not isinstance(order, (int, np.integer)) or order < 0:
-            raise ValueError(f"derivative: `order` must be an integer >= 0; got {order!r}")
-        return _jit_evaluate(self, jnp.asarray(t, dtype=self.dtype), int(order), "columns")
+        order = _check_order("derivative", order, 0)
+        return _jit_evaluate(self, jnp.asarray(t, dtype=self.dtype), order, "columns")
+
+    def covariant_derivative(self, t, order: int = 1):
+        """The j-th covariant derivative of the curve, V_j = D^{j−1} ṡ/dt^{j−1}, in tangent
+        coordinates, shape ``(*t.shape, *tangent_shape)``: j = 1 the velocity, 2 the
+        covariant acceleration, 3 the covariant jerk, 4 the covariant snap
+        (jaxspline/_jets.py gives the recursion, and what it means on SE3). In R^d it is
+        d^j s/dt^j."""
+        order = _check_order("covariant_derivative", order, 1)
+        return _jit_covariant(self, jnp.asarray(t, dtype=self.dtype), order)
 
     def velocity(self, t):
         """Velocity in tangent coordinates (ξ with ṡ = hat(ξ) s on spatial Lie groups)."""
-        return _jit_projected(self, jnp.asarray(t, dtype=self.dtype), 1)
+        return self.covariant_derivative(t, 1)
 
     def covariant_acceleration(self, t):
         """D ṡ/dt: the tangent projection of the ambient second derivative (Section 4.1),
         in tangent coordinates. In R^d it is s̈."""
-        return _jit_projected(self, jnp.asarray(t, dtype=self.dtype), 2)
+        return self.covariant_derivative(t, 2)
+
+    def covariant_jerk(self, t):
+        """D²ṡ/dt²: the covariant derivative of the covariant acceleration along the curve,
+        in tangent coordinates (``covariant_derivative(t, 3)``). In R^d it is the third
+        derivative."""
+        return self.covariant_derivative(t, 3)
 
     def components(self, t):
         """The left and right components (l(t), r(t)) of the segments containing ``t``
@@ -198,10 +214,35 @@ class Spline:
             return self._value(t, layout)
         if isinstance(self.manifold, Euclidean):
             return self._euclidean_derivative(t, order)
-        # Time derivatives on manifolds are nested forward mode of the row layout, whose
-        # programs compile ~3x faster than the column layout's under jvp-of-jvp and grad
-        # (the values are the same to rounding, tests/test_layouts.py).
-        return _nested_jvp(lambda x: self._value(x, "rows"), t, order)
+        return self._jet(t, order)[order]
+
+    def _jet(self, t, order):
+        """[s, s', ..., s^(order)] at ``t`` on a non-Euclidean manifold: one Taylor-mode pass
+        per query through the row formulas (jaxspline/_jets.py). Each entry has the shape of
+        ``self(t)``; with ``extrapolate="clamp"`` the derivatives are zero outside the knots."""
+        shape = t.shape
+        tf = t.reshape(-1)
+        idx, tau, h = self.locate(tf)
+        p0, d0, p1, d1 = self._frames(idx)
+        man, phi = self.manifold, self.smoothing
+        jets = jax.vmap(lambda *a: segment_jet(man, phi, *a, order))(p0, d0, p1, d1, h, tau)
+        if self.extrapolate == "clamp":
+            inside = (tf >= self.times[0]) & (tf <= self.times[-1])
+
+            def zero(x):
+                return jnp.where(inside.reshape(-1, *(1,) * (x.ndim - 1)), x, 0.0)
+
+            jets = [jets[0]] + [jax.tree.map(zero, d) for d in jets[1:]]
+        return [jax.tree.map(lambda x: x.reshape(*shape, *x.shape[1:]), d) for d in jets]
+
+    def _covariant(self, t, order):
+        if isinstance(self.manifold, Euclidean):
+            return self._euclidean_derivative(t, order)
+        shape = t.shape
+        jets = self._jet(t.reshape(-1), order)
+        man = self.manifold
+        out = jax.vmap(lambda *j: covariant_derivatives(man, list(j), order)[-1])(*jets)
+        return jax.tree.map(lambda x: x.reshape(*shape, *x.shape[1:]), out)
 
     def _euclidean_derivative(self, t, order):
         shape = t.shape
@@ -271,18 +312,14 @@ def _jit_evaluate(spline, t, order, layout):
 
 
 @functools.partial(jax.jit, static_argnums=2)
-def _jit_projected(spline, t, order):
-    s = spline._value(t, "rows")
-    a = spline._derivative(t, order)
-    return _pointwise(spline.manifold.project, s, a, spline.manifold)
+def _jit_covariant(spline, t, order):
+    return spline._covariant(t, order)
 
 
-def _nested_jvp(f, t, order):
-    """order-th derivative of a function applied elementwise in t (tangent of ones)."""
-    g = f
-    for _ in range(order):
-        g = (lambda h: lambda x: jax.jvp(h, (x,), (jnp.ones_like(x),))[1])(g)
-    return g(t)
+def _check_order(name, order, minimum):
+    if not isinstance(order, (int, np.integer)) or isinstance(order, bool) or order < minimum:
+        raise ValueError(f"{name}: `order` must be an integer >= {minimum}; got {order!r}")
+    return int(order)
 
 
 def _shape_leaves(shape) -> list:
@@ -290,17 +327,6 @@ def _shape_leaves(shape) -> list:
     if all(isinstance(x, (int, np.integer)) for x in shape):
         return [tuple(shape)]
     return [leaf for part in shape for leaf in _shape_leaves(part)]
-
-
-def _pointwise(fn, s, a, manifold):
-    """Apply a single-point manifold function over the leading batch axes of ``s``."""
-    leaf = jax.tree.leaves(s)[0]
-    first_shape = _shape_leaves(manifold.point_shape)[0]
-    nb = leaf.ndim - len(first_shape)
-    batch = leaf.shape[:nb]
-    flat = lambda x: x.reshape(-1, *x.shape[nb:])  # noqa: E731
-    out = jax.vmap(fn)(jax.tree.map(flat, s), jax.tree.map(flat, a))
-    return jax.tree.map(lambda x: x.reshape(*batch, *x.shape[1:]), out)
 
 
 # --- construction --------------------------------------------------------------------------

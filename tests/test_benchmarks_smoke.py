@@ -11,7 +11,7 @@ TOPICS = {
     "two-step vs de Casteljau", "R^3 random queries (101 knots)",
     "SO3 random queries (101 knots)", "every manifold, random queries (101 knots)",
     "uniform grid vs roofline", "batched SE3 generation",
-    "memory, 10^7 points", "jit compile time",
+    "memory, 10^7 points", "jit compile time", "first call: tune and gradients",
 }
 
 

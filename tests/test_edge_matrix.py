@@ -340,13 +340,11 @@ C = {"knot values": 20.0, "knot velocities": 100.0, "on_manifold": 50.0, "refere
      "float32": 20.0}
 
 
-#: Open defect (2026-12-15): SE3 in float32, a segment of h = 1e6 (components rotating ~1e6
-#: rad): the gradient of a loss of *velocities* is NaN at τ = 1/2 and 3/4, and so the tune
-#: step's acceleration-energy gradient is non-finite (tune stops with status 3 and returns
-#: the last finite iterate, as documented); values and everything else are finite, float64
-#: is finite. Not yet located: the θ² coefficient functions and SE3 exp have finite first
-#: derivatives there.
-KNOWN_NONFINITE = {("se3", "float32"): [("grads", "long"), ("tune status 3", "long")]}
+#: Known non-finite outputs, (manifold, dtype) -> [(function, case)]: none. The SE3 float32
+#: defect listed here until 2026-12-16 (h = 1e6: NaN gradients of a loss of velocities, tune
+#: status 3) went with the nested forward mode the time derivatives used (issue 12); the
+#: time jets of jaxspline/_jets.py are finite there.
+KNOWN_NONFINITE: dict = {}
 
 
 def _cut_locus(name, dtype):

@@ -6,13 +6,14 @@ and rev, eps = 1e-5, atol = rtol = 1e-5) with respect to points, velocities, kno
 parameters.
 
 Compile budget: every function is jitted (the objectives are stacked into one vector-valued
-function per manifold). On curved manifolds the programs are large: the covariant
-acceleration is a second-order forward-mode derivative of the whole spline evaluation, and
-``check_grads`` compiles its jvp and vjp too (~1 min per manifold for first-order objectives,
-several minutes with the covariant jerk, on 2 CPU cores). So the default run checks gradients
-of every objective on R^d and on Product(Euclidean) (which takes the generic manifold code
-path: nested jvp, ``project``, ``inner``), and the Sphere(2), SO3 and SE3 checks run with
-``JAXSPLINE_SLOW_TESTS=1``.
+function per manifold). On curved manifolds the programs are large: every objective is a
+time jet of the segment formulas (jaxspline/_jets.py), and ``check_grads`` compiles its jvp
+and vjp too (tens of seconds per manifold on 2 CPU cores). So the default run checks
+gradients of every objective on R^d and on Product(Euclidean) (which takes the generic
+manifold code path: time jets, ``project``, ``inner``), and the Sphere(2), SO3 and SE3 checks
+run with ``JAXSPLINE_SLOW_TESTS=1``; tests/test_tune.py tunes SO3, SE3, S^2 and SO3 x R^3 in
+the default run, and tests/test_jets.py checks the jerk energy's gradient on SO3 against
+finite differences.
 """
 
 from __future__ import annotations
@@ -214,7 +215,7 @@ def test_peaks_penalties_and_names():
     with pytest.raises(ValueError, match="nodes"):
         js.energy(s, 2, nodes=0)
     with pytest.raises(ValueError, match="order"):
-        js.energy(_on_manifold(jm.Sphere(2)), 4)
+        js.energy(_on_manifold(jm.Sphere(2)), 0)  # order 0 has no meaning on a manifold
     with pytest.raises(ValueError, match="`p`"):
         js.peak_speed(s, p=1)
 
@@ -225,9 +226,9 @@ def test_peaks_penalties_and_names():
 def _objective_vector(spline, vmax, amax):
     """Every objective; on Product(R^d) (the generic code path, whose order-1 objectives are
     covered by R^d) only the energies and the acceleration objectives, to save compile time.
-    The covariant jerk (order 3) is left out on curved manifolds: its gradient compiles for
-    many minutes there (third-order forward mode of the whole evaluation, then reverse); its
-    generic code is checked on Product(R^d) and its values on a great circle."""
+    The covariant jerk (order 3) is left out on curved manifolds: check_grads of it compiles
+    for minutes there; its generic code is checked on Product(R^d), its values on a great
+    circle, and its gradient on SO3 in tests/test_jets.py."""
     man = spline.manifold
     flat = isinstance(man, js.Euclidean | jm.Product)
     values = [js.energy(spline, j) for j in ((1, 2, 3) if flat else (1, 2))]

@@ -230,3 +230,42 @@ def test_docstring_examples():
 
     result = doctest.testmod(mod, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
     assert result.failed == 0 and result.attempted > 0
+
+
+# --- tuning on curved manifolds (default run: the time jets keep the compile in seconds) -------
+
+
+def _manifold_problem(man, seed=11, n=5):
+    key_p, key_v = jax.random.split(jax.random.PRNGKey(seed))
+    points = man.random_point(key_p, (n,), dtype=jnp.float64)
+    if isinstance(man, jm.Sphere):  # neighbours well inside a hemisphere
+        points = jax.vmap(lambda p: man.geodesic(jnp.array([0.0, 0.0, 1.0]), p, 0.4))(points)
+    vel = jax.vmap(lambda k, p: man.random_tangent(k, p, 0.7))(jax.random.split(key_v, n),
+                                                               points)
+    return js.interpolate(jnp.arange(n, dtype=jnp.float64) * 0.8, points, vel, m=2,
+                          manifold=man)
+
+
+@pytest.mark.parametrize(("name", "objective"), [
+    ("SO3", "acceleration"), ("SO3", "jerk"), ("SE3", "acceleration"), ("S2", "acceleration"),
+    ("SO3xR3", "jerk"),
+])
+def test_manifold_tuning(name, objective):
+    """Velocities + knot times, 8 L-BFGS steps for a covariant energy on a curved manifold:
+    the loss never increases and ends below 90% of the start; the tuned spline passes through
+    the unchanged points at the tuned (still increasing) knot times (1e-12), and the loss
+    history equals ``js.energy`` of the tuned spline (1e-12 relative)."""
+    man = {"SO3": jm.SO3(), "SE3": jm.SE3(), "S2": jm.Sphere(2),
+           "SO3xR3": jm.Product(jm.SO3(), js.Euclidean(3))}[name]
+    s = _manifold_problem(man)
+    tuned, hist = js.tune(s, objective, free=("velocities", "times"), steps=8)
+    loss = np.asarray(hist.loss)
+    assert np.all(np.isfinite(loss)) and int(hist.status) != 3
+    assert np.all(np.diff(loss) <= 1e-9 * loss[0]) and loss[-1] < 0.9 * loss[0]
+    assert np.all(np.diff(np.asarray(tuned.times)) > 0)
+    for got, want in zip(jax.tree.leaves(tuned(tuned.times)), jax.tree.leaves(s.points),
+                         strict=True):
+        np.testing.assert_allclose(got, want, atol=1e-12)
+    order = {"acceleration": 2, "jerk": 3}[objective]
+    final = float(js.energy(tuned, order))
+    assert abs(final - loss[-1]) <= 1e-12 * abs(loss[-1])

@@ -119,6 +119,11 @@ class Manifold(abc.ABC):
             )
         return self.exp(p, dt * derivatives[0])
 
+    #: True when every primitive of the single-point formulas has a Taylor-mode rule
+    #: (``jax.experimental.jet``), so time jets take one pass (jaxspline/_jets.py). False:
+    #: the jets fall back to nested forward mode (same values; programs grow like 2^K).
+    taylor_mode: ClassVar[bool] = True
+
     # --- columns (structure of arrays; see the module docstring) --------------------------
     #: True when output column c of ``component_columns``/``geodesic_columns`` depends only
     #: on input column c (R^d). The evaluation layer then stacks the columns inside each

@@ -87,6 +87,10 @@ class Product(Manifold):
         return sum(f.dim for f in self.factors)
 
     @property
+    def taylor_mode(self):  # type: ignore[override]
+        return all(f.taylor_mode for f in self.factors)
+
+    @property
     def max_order(self):  # type: ignore[override]
         """The smallest ``max_order`` of the factors."""
         return min(f.max_order for f in self.factors)

@@ -274,8 +274,15 @@ def matrix_to_quaternion(r: Array) -> Array:
         ],
         axis=-2,
     )
-    diagonal = jnp.diagonal(candidates, axis1=-2, axis2=-1)
-    choice = jax.nn.one_hot(jnp.argmax(diagonal, axis=-1), 4, dtype=r.dtype)
+    # The largest diagonal entry 4 q_i² picks the row (the first one on ties). Written with
+    # comparisons rather than argmax/one_hot so that every transformation applies (Taylor
+    # mode, jax.experimental.jet, has no rule for argmax).
+    d = (1.0 + tr, 1.0 + r00 - r11 - r22, 1.0 - r00 + r11 - r22, 1.0 - r00 - r11 + r22)
+    c0 = (d[0] >= d[1]) & (d[0] >= d[2]) & (d[0] >= d[3])
+    c1 = ~c0 & (d[1] >= d[2]) & (d[1] >= d[3])
+    c2 = ~c0 & ~c1 & (d[2] >= d[3])
+    c3 = ~c0 & ~c1 & ~c2
+    choice = jnp.stack([c0, c1, c2, c3], axis=-1).astype(r.dtype)
     q = safe_normalize(jnp.sum(choice[..., :, None] * candidates, axis=-2))
     return jnp.where(q[..., :1] < 0, -q, q)
 

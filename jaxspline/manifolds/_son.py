@@ -236,6 +236,11 @@ class SO(MatrixLieGroup):
     def dim(self):
         return self.d * (self.d - 1) // 2
 
+    @property
+    def taylor_mode(self):  # type: ignore[override]
+        # d >= 4: expm's loop and the log's matrix inverses have no Taylor-mode rule.
+        return self.d <= 3
+
     # --- the group ---
     def hat(self, xi):
         rows, cols, signs = skew_pairs(self.d)

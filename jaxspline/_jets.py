@@ -1,0 +1,163 @@
+"""Time jets: a spline point and its first K time derivatives in one Taylor-mode pass.
+
+A segment point is s(τ) = geodesic(l(τ), r(τ), φ(τ)) (jaxspline/_two_step.py), a composition
+of each manifold's exp, log and product formulas. Its time derivatives are propagated through
+those formulas as truncated Taylor series (``jax.experimental.jet``): every primitive maps the
+series of its inputs to the series of its output by its own closed-form rule (Leibniz for
+products, the recurrences of sin, cos, exp, arctan2, ...). The program therefore grows like K²
+in the order K, where nested forward mode (``jvp`` of ``jvp`` ...) grows like 2^K, and the
+reverse mode that tuning takes of it inherits the difference.
+
+Conventions
+-----------
+* Derivatives are with respect to real time: on segment i, t = t_i + h_i τ, so
+  d^j s/dt^j = h_i^{−j} d^j s/dτ^j with h_i fixed along the segment (DESIGN.md, "Real time").
+  The jet is taken in τ and scaled.
+* Jets are lists ``[s, s^(1), ..., s^(K)]`` of embedded (ambient) points and derivatives, each
+  shaped like a point (pytrees on products).
+* Covariant derivatives (the Levi-Civita connection of the metric induced by the embedding
+  that ``manifold.project`` projects from, Section 4.1) of ṡ along s, in tangent coordinates:
+
+    V_1 = project(s, ṡ),   V_2 = project(s, s̈),
+    V_{j+1} = project(s, dA_j/dt)  with  A_j = to_ambient(s, V_j)   (j >= 2).
+
+  V_1 is the velocity, V_2 the covariant acceleration D ṡ/dt, V_3 the covariant jerk D²ṡ/dt²,
+  V_4 the covariant snap. In R^d they are s', s'', s''', s''''. On SO3, SO(d) (the Frobenius
+  metric is bi-invariant) and spheres these are the Riemannian covariant derivatives; SE3 has
+  no bi-invariant metric, and there the same formulas with SE3's ``project`` (the se(3) part
+  of ṡ p⁻¹, spatial convention) and ``inner`` define a well-posed objective, not a
+  Riemannian covariant derivative. The derivatives of A_j come from a second jet of the
+  pointwise map (s, a) -> to_ambient(s, project(s, a)) along the jet of s, so no order is
+  ever nested.
+
+Under :func:`~jaxspline._numerics.taylor_mode` the float64 sin/cos kernel (a custom_jvp,
+which jet does not process) gives way to ``jnp.sin``/``jnp.cos``: jet values equal
+``spline(t)`` to rounding, not bitwise.
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax
+import jax.numpy as jnp
+from jax.experimental import jet as _jet
+
+from ._numerics import taylor_mode
+from ._two_step import segment_point
+
+__all__ = ["segment_jet", "covariant_derivatives", "MAX_ORDER"]
+
+#: The highest time derivative the jets are tested for (snap).
+MAX_ORDER = 4
+
+
+def _series(x, order):
+    """The Taylor input series of the jet variable itself: dx/dx = 1, higher terms 0."""
+    return [jnp.ones_like(x)] + [jnp.zeros_like(x)] * (order - 1)
+
+
+def _tree_jet(fun, primals: tuple, series: tuple, taylor: bool = True):
+    """``jax.experimental.jet`` for pytree arguments and results.
+
+    ``series[i]`` is the list of derivative terms of ``primals[i]`` (each term a pytree like
+    it). Returns (primal_out, [term_1, ..., term_K]) with each term a pytree like the output.
+    ``taylor=False``: the same jet by nested forward mode along the polynomial path
+    x(u) = Σ_j x_j u^j / j! (whose derivatives at u = 0 are the given terms).
+    """
+    order = len(series[0])
+    if not taylor:
+
+        def along_path(u):
+            def path(x0, terms):
+                out = x0
+                for j, xj in enumerate(terms, start=1):
+                    out = jax.tree.map(lambda a, b, j=j: a + b * (u**j / math.factorial(j)),
+                                       out, xj)
+                return out
+
+            return fun(*(path(x0, terms) for x0, terms in zip(primals, series, strict=True)))
+
+        u0 = jnp.zeros((), jax.tree.leaves(primals)[0].dtype)
+        return _nested_jet(along_path, u0, order)
+    leaves, tree = jax.tree.flatten(primals)
+    terms = [jax.tree.leaves(tuple(s[j] for s in series)) for j in range(order)]
+    leaf_series = [list(t) for t in zip(*terms, strict=True)]
+    out_tree = []
+
+    def flat_fun(*xs):
+        out = fun(*jax.tree.unflatten(tree, xs))
+        flat, t = jax.tree.flatten(out)
+        out_tree.append(t)
+        return flat
+
+    with taylor_mode():
+        out, out_series = _jet.jet(flat_fun, tuple(leaves), tuple(leaf_series))
+    t = out_tree[0]
+    return (jax.tree.unflatten(t, out),
+            [jax.tree.unflatten(t, [s[j] for s in out_series]) for j in range(order)])
+
+
+def _nested_jet(fun, x, order: int):
+    """(f(x), [f'(x), ..., f^(K)(x)]) by nested forward mode, for formulas without Taylor-mode
+    rules (``manifold.taylor_mode`` False): each level differentiates the whole list below."""
+
+    def lift(g):
+        def lifted(y):
+            primal, tangent = jax.jvp(g, (y,), (jnp.ones_like(y),))
+            return (*primal, tangent[-1])
+
+        return lifted
+
+    f = lambda y: (fun(y),)  # noqa: E731
+    for _ in range(order):
+        f = lift(f)
+    primal, *series = f(x)
+    return primal, series
+
+
+def segment_jet(manifold, phi, p0, d0, p1, d1, h, tau, order: int) -> list:
+    """[s, ds/dt, ..., d^K s/dt^K] at one query of one segment (K = ``order``, static).
+
+    Args: as :func:`~jaxspline._two_step.segment_point` (single points, scalar ``h`` and
+    ``tau``), plus ``order`` >= 0. Returns a list of K + 1 pytrees shaped like a point.
+    """
+    if order == 0:
+        return [segment_point(manifold, phi, p0, d0, p1, d1, h, tau)]
+
+    def point(x):
+        return segment_point(manifold, phi, p0, d0, p1, d1, h, x)
+
+    if manifold.taylor_mode:
+        primal, series = _tree_jet(point, (tau,), (_series(tau, order),))
+    else:
+        primal, series = _nested_jet(point, tau, order)
+    inv_h = 1.0 / h
+    scaled = [jax.tree.map(lambda x, j=j: x * inv_h**j, term)
+              for j, term in enumerate(series, start=1)]
+    return [primal, *scaled]
+
+
+def covariant_derivatives(manifold, jet: list, order: int) -> list:
+    """[V_1, ..., V_J] (J = ``order``) at one point from its time jet ``[s, s', ..., s^(J)]``
+    (see the module docstring), each in tangent coordinates (``manifold.tangent_shape``)."""
+    if not 1 <= order <= len(jet) - 1:
+        raise ValueError(f"covariant_derivatives: need 1 <= order <= {len(jet) - 1}; got {order}")
+    s, s_series = jet[0], list(jet[1:])
+    out = [manifold.project(s, s_series[0])]
+    if order == 1:
+        return out
+    # A_2 = s̈ (ambient), with its series s''', ..., s^(J).
+    a, a_series = s_series[1], s_series[2:]
+    out.append(manifold.project(s, a))
+
+    def field(point, ambient):
+        return manifold.to_ambient(point, manifold.project(point, ambient))
+
+    for _ in range(3, order + 1):
+        n = len(a_series)  # A_j is known to order n = J − j; dA_j/dt needs one order of it
+        _, g_series = _tree_jet(field, (s, a), (s_series[:n], a_series),
+                                manifold.taylor_mode)
+        a, a_series = g_series[0], g_series[1:]
+        out.append(manifold.project(s, a))
+    return out

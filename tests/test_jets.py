@@ -1,0 +1,195 @@
+"""Time jets (jaxspline/_jets.py): Taylor-mode derivatives of the segment formulas.
+
+float64 throughout. Claims and tolerances:
+
+* ``spline.derivative(t, j)`` for j = 1..3 (j = 1..4 on SO3) equals nested forward mode of
+  ``spline(t, layout="rows")`` (an independent differentiation of the same formulas) to 1e-12
+  relative to max(1, max |reference|) per order, on random multi-segment data and at the edge
+  inputs (zero velocity, identical frames, rotation by ~π, near-antipodal sphere points).
+
+Compile budget: each comparison is one jitted program per manifold, and the nested reference
+grows like 2^j, so order 4 is compared on SO3 only (S^2 at order 4 alone compiles for ~1 min
+on 2 cores).
+* The covariant derivatives V_2, V_3 follow their closed forms, checked through time
+  derivatives of the lower order (jvp in t, not the library's recursion): on SO3 with
+  spatial velocity V_{j+1} = d/dt V_j + ½ V_j × ω, with body velocity
+  V_{j+1} = d/dt V_j + ½ ω × V_j, on spheres V_{j+1} = d/dt V_j + ⟨V_j, ṡ⟩ s, in R^d
+  V_j = s^(j). To 1e-10 relative.
+* Energies on the (segment, τ) grid equal the quadrature of ``covariant_derivative`` at the
+  same real times (knot search path) to 1e-12, and the gradient of the SO3 jerk energy equals
+  central finite differences to 1e-6 relative.
+"""
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from helpers import MANIFOLDS, assert_close, random_spline
+
+import jaxspline as js
+from jaxspline._objectives import _gauss_legendre
+from jaxspline.manifolds import SO3, Euclidean, Sphere
+
+jax.config.update("jax_enable_x64", True)
+
+NAMES = ["SO3", "SO3_quat_body", "SO4", "SE3", "S2", "SO3xR3"]
+
+
+def _nested(s, t, order):
+    """[s, s', ..., s^(order)] by nested jvp of the row layout (every level keeps the lower)."""
+
+    def lift(f):
+        def g(x):
+            primal, tangent = jax.jvp(f, (x,), (jnp.ones_like(x),))
+            return (*primal, tangent[-1])
+
+        return g
+
+    f = lambda x: (s(x, layout="rows"),)  # noqa: E731
+    for _ in range(order):
+        f = lift(f)
+    return list(f(t))
+
+
+@functools.partial(jax.jit, static_argnums=2)
+def _jets_and_reference(s, t, order=3):
+    return [s.derivative(t, j) for j in range(1, order + 1)], _nested(s, t, order)[1:]
+
+
+def _queries(s):
+    t0, t1 = float(s.times[0]), float(s.times[-1])
+    inner = np.linspace(t0 - 0.1, t1 + 0.1, 29)
+    return jnp.asarray(np.concatenate([inner, np.asarray(s.times)]))
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_jets_match_nested_forward_mode(name):
+    s = random_spline(MANIFOLDS[name], 3, n=5, k=1, m=3)
+    jets, ref = _jets_and_reference(s, _queries(s))
+    for j, (a, b) in enumerate(zip(jets, ref, strict=True), start=1):
+        assert_close(a, b, 1e-12), j
+
+
+def test_snap_matches_nested_forward_mode():
+    s = random_spline(MANIFOLDS["SO3"], 3, n=5, k=1, m=3)
+    jets, ref = _jets_and_reference(s, _queries(s), 4)
+    assert_close(jets[3], ref[3], 1e-12)
+
+
+def _edge_splines():
+    """Splines through the inputs that break naive formulas (numerics-and-edge-cases.md)."""
+    times = jnp.array([0.0, 0.7, 1.5])
+    so3 = SO3()
+    zero = jnp.zeros((3, 3))
+    axis = jnp.array([0.0, 0.0, 1.0])
+    near_pi = jax.vmap(so3.group_exp)(jnp.stack([0 * axis, (np.pi - 1e-9) * axis, 0 * axis]))
+    ident = jnp.broadcast_to(jnp.eye(3), (3, 3, 3))
+    s2 = Sphere(2)
+    north, south = jnp.array([0.0, 0.0, 1.0]), jnp.array([1e-8, 0.0, -1.0])
+    south = south / jnp.linalg.norm(south)
+    return {
+        "SO3 identical frames, zero velocity": js.interpolate(times, ident, zero, m=3,
+                                                              manifold=so3),
+        "SO3 rotation by ~pi": js.interpolate(times, near_pi, zero, m=3, manifold=so3),
+        "S2 near-antipodal": js.interpolate(times, jnp.stack([north, south, north]),
+                                            jnp.zeros((3, 3)), m=3, manifold=s2),
+    }
+
+
+@pytest.mark.parametrize("case", list(_edge_splines()))
+def test_jets_at_edge_inputs(case):
+    s = _edge_splines()[case]
+    jets, ref = _jets_and_reference(s, _queries(s))
+    for a, b in zip(jets, ref, strict=True):
+        assert_close(a, b, 1e-12)
+
+
+# --- covariant derivatives against their closed forms ----------------------------------------
+
+
+def _closed_form_next(man, s, t, j):
+    """V_{j+1} from V_j by the closed form of the manifold's connection (see the docstring)."""
+    v_j, dv_j = jax.jvp(lambda x: s.covariant_derivative(x, j), (t,), (jnp.ones_like(t),))
+    if isinstance(man, Euclidean):
+        return dv_j
+    if isinstance(man, Sphere):
+        p, dp = jax.jvp(lambda x: s(x), (t,), (jnp.ones_like(t),))
+        return dv_j + jnp.sum(v_j * dp, axis=-1, keepdims=True) * p
+    omega = s.velocity(t)
+    if man.convention == "spatial":
+        return dv_j + 0.5 * jnp.cross(v_j, omega)
+    return dv_j + 0.5 * jnp.cross(omega, v_j)
+
+
+@jax.jit
+def _covariant_pairs(s, t):
+    man = s.manifold
+    return [(s.covariant_derivative(t, j + 1), _closed_form_next(man, s, t, j))
+            for j in (1, 2)]
+
+
+@pytest.mark.parametrize("name", ["R3", "SO3", "SO3_quat_body", "S2"])
+def test_covariant_derivatives_follow_the_connection(name):
+    s = random_spline(MANIFOLDS[name], 4, n=4, k=1, m=3)
+    t = _queries(s)
+    for j, (got, want) in enumerate(_covariant_pairs(s, t), start=2):
+        assert_close(got, want, 1e-10), j
+
+
+def test_velocity_and_acceleration_names():
+    s = random_spline(MANIFOLDS["SO3"], 5, n=4, k=1, m=3)
+    t = _queries(s)
+    assert_close(s.velocity(t), s.covariant_derivative(t, 1), 0.0)
+    assert_close(s.covariant_acceleration(t), s.covariant_derivative(t, 2), 0.0)
+    assert_close(s.covariant_jerk(t), s.covariant_derivative(t, 3), 0.0)
+    assert s.covariant_jerk(t).shape == t.shape + (3,)
+    with pytest.raises(ValueError, match="order"):
+        s.covariant_derivative(t, 0)
+
+
+def test_clamped_derivatives_vanish_outside():
+    s = random_spline(MANIFOLDS["SO3"], 6, n=4, k=1, m=3, extrapolate="clamp")
+    t = jnp.array([float(s.times[0]) - 0.5, float(s.times[-1]) + 0.5])
+    for j in (1, 2, 3):
+        assert float(jnp.max(jnp.abs(s.derivative(t, j)))) == 0.0
+        assert float(jnp.max(jnp.abs(s.covariant_derivative(t, j)))) == 0.0
+
+
+# --- energies on the segment grid --------------------------------------------------------------
+
+
+def _energy_by_queries(s, order, nodes=16):
+    tau, w = _gauss_legendre(nodes, s.dtype)
+    h = s.times[1:] - s.times[:-1]
+    t = (s.times[:-1, None] + h[:, None] * tau[None, :]).reshape(-1)
+    v = s.covariant_derivative(t, order).reshape(h.shape[0], nodes, -1)
+    return jnp.sum(h * jnp.sum(jnp.sum(v * v, axis=-1) * w, axis=1))
+
+
+@pytest.mark.parametrize(("name", "orders"), [("SO3", (2, 4)), ("SE3", (3,)), ("S2", (1, 3))])
+def test_grid_energies_equal_query_quadrature(name, orders):
+    s = random_spline(MANIFOLDS[name], 7, n=4, k=1, m=3)
+    for order in orders:
+        got = jax.jit(js.energy, static_argnums=1)(s, order)
+        want = jax.jit(_energy_by_queries, static_argnums=1)(s, order)
+        assert_close(got, want, 1e-12, relative_to=want)
+
+
+def test_jerk_energy_gradient_matches_finite_differences():
+    s = random_spline(MANIFOLDS["SO3"], 8, n=4, k=1, m=2)
+    rng = np.random.default_rng(0)
+    dv = jnp.asarray(rng.normal(size=s.velocities.shape))
+    dt = jnp.asarray(rng.normal(size=s.times.shape)) * 1e-2
+
+    def f(eps):
+        return js.energy(s.replace(velocities=s.velocities + eps * dv,
+                                   times=s.times + eps * dt), 3)
+
+    grad = jax.jit(jax.grad(lambda sp: js.energy(sp, 3)))(s)
+    analytic = float(jnp.sum(grad.velocities * dv) + jnp.sum(grad.times * dt))
+    f = jax.jit(f)
+    eps = 1e-5
+    numeric = (float(f(eps)) - float(f(-eps))) / (2 * eps)
+    assert abs(analytic - numeric) <= 1e-6 * max(1.0, abs(numeric)), (analytic, numeric)
