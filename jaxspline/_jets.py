@@ -46,10 +46,7 @@ from jax.experimental import jet as _jet
 from ._numerics import taylor_mode
 from ._two_step import segment_point
 
-__all__ = ["segment_jet", "covariant_derivatives", "MAX_ORDER"]
-
-#: The highest time derivative the jets are tested for (snap).
-MAX_ORDER = 4
+__all__ = ["segment_jet", "covariant_derivatives"]
 
 
 def _series(x, order):
