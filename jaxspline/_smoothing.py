@@ -10,6 +10,15 @@ beta function I_τ(m+1, m+1).
 A smoothing function is a pytree: its monomial coefficients are leaves (so gradients flow
 into learnable families) and its order m is static. Values and derivatives of any order are
 evaluated by Horner's rule on the derivative coefficients (no autodiff).
+
+**The reflection** ψ(σ) = 1 − φ(1 − σ). Near τ = 1 the monomial form of φ cancels: its
+coefficients alternate in sign and grow fast (Σ|c_n| = 1.5e10 at m = 12), so φ^(j)(1) comes
+out as a rounding residue where conditions (4) want 0 (φ_12^(12)(1) evaluates to −2.0e7), which
+the two-step segment multiplies by h^(−j). ψ has the same conditions at σ = 0, where its
+monomial form is exact (its coefficients of orders 0..m are zero), so the engine evaluates
+the half τ > 1/2 of every segment from its right end with ψ(1 − τ)
+(jaxspline/_two_step.py). For φ_m, ψ = φ_m (φ_m(1 − τ) = 1 − φ_m(τ), Lemma 3.2's symmetry);
+for the learnable family ψ is the member with parameters (−1)^j params_j, exactly.
 """
 
 from __future__ import annotations
@@ -76,12 +85,19 @@ class Smoothing:
       params: the free parameters of a learnable family (``None`` for φ_m).
 
     Call ``phi(tau, order=j)`` for the j-th derivative at any array of τ; the dtype follows τ.
+    ``phi.reflected(sigma, order=j)`` is the j-th derivative of ψ(σ) = 1 − φ(1 − σ), exact at
+    σ = 0 (see the module docstring).
+
+    ``symmetric=True`` declares φ(1 − τ) = 1 − φ(τ) (so ψ = φ; true of φ_m). For other fixed
+    coefficients ψ's coefficients are computed from φ's by a binomial transform in floating
+    point.
     """
 
-    def __init__(self, m: int, coefficients, params=None):
+    def __init__(self, m: int, coefficients, params=None, symmetric: bool = False):
         self.m = int(m)
         self._coefficients = coefficients
         self.params = params
+        self.symmetric = bool(symmetric)
 
     @property
     def coefficients(self):
@@ -90,14 +106,26 @@ class Smoothing:
             return self._coefficients
         return _learnable_coefficients(self.m, self.params)
 
+    @property
+    def reflection_coefficients(self):
+        """Monomial coefficients (increasing powers of σ) of ψ(σ) = 1 − φ(1 − σ)."""
+        if self.params is not None:
+            signs = (-1.0) ** np.arange(jnp.shape(self.params)[0])
+            return _learnable_coefficients(self.m, self.params * signs.astype(self.params.dtype))
+        if self.symmetric:
+            return self._coefficients
+        c = jnp.asarray(self._coefficients)
+        n = c.shape[0]
+        # ψ_a = [a = 0] − Σ_j c_j C(j, a) (−1)^a
+        binom = np.array([[math.comb(j, a) * (-1.0) ** a for j in range(n)] for a in range(n)])
+        return jnp.zeros(n, c.dtype).at[0].set(1.0) - jnp.asarray(binom, c.dtype) @ c
+
     def __call__(self, tau, order: int = 0):
-        if not isinstance(order, (int, np.integer)) or order < 0:
-            raise ValueError(f"smoothing: `order` must be an integer >= 0; got {order!r}")
-        tau = jnp.asarray(tau)
-        if not jnp.issubdtype(tau.dtype, jnp.floating):
-            tau = tau.astype(jnp.result_type(float))
-        c = jnp.asarray(self.coefficients, dtype=tau.dtype)
-        return polyval_derivative(c, tau, int(order))
+        return _evaluate(self.coefficients, tau, order)
+
+    def reflected(self, sigma, order: int = 0):
+        """The ``order``-th derivative of ψ(σ) = 1 − φ(1 − σ) at ``sigma`` (any array)."""
+        return _evaluate(self.reflection_coefficients, sigma, order)
 
     @property
     def gamma(self):
@@ -105,12 +133,13 @@ class Smoothing:
         return math.factorial(2 * self.m + 1) / math.factorial(self.m) ** 2
 
     def tree_flatten(self):
-        return (self._coefficients, self.params), self.m
+        return (self._coefficients, self.params), (self.m, self.symmetric)
 
     @classmethod
-    def tree_unflatten(cls, m, children):
+    def tree_unflatten(cls, aux, children):
         coefficients, params = children
-        return cls(m, coefficients, params)
+        m, symmetric = aux
+        return cls(m, coefficients, params, symmetric)
 
     def __repr__(self):
         kind = "learnable" if self.params is not None else "φ_m"
@@ -127,7 +156,18 @@ def smoothing(m: int) -> Smoothing:
     0.5
     """
     exact = smoothing_coefficients(m)
-    return Smoothing(m, np.array([float(c) for c in exact], dtype=np.float64))
+    return Smoothing(m, np.array([float(c) for c in exact], dtype=np.float64), symmetric=True)
+
+
+def _evaluate(coefficients, tau, order):
+    """Horner evaluation of a coefficient vector's ``order``-th derivative; dtype follows τ."""
+    if not isinstance(order, (int, np.integer)) or order < 0:
+        raise ValueError(f"smoothing: `order` must be an integer >= 0; got {order!r}")
+    tau = jnp.asarray(tau)
+    if not jnp.issubdtype(tau.dtype, jnp.floating):
+        tau = tau.astype(jnp.result_type(float))
+    c = jnp.asarray(coefficients, dtype=tau.dtype)
+    return polyval_derivative(c, tau, int(order))
 
 
 # --- the learnable family (beyond the paper) ---------------------------------------------

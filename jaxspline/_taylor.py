@@ -39,6 +39,10 @@ def taylor_derivative(jet, dt, order: int):
 def leibniz_derivative(phi, left_jet, right_jet, h, tau, order: int):
     """j-th real-time derivative of the two-step segment s = l + φ (r − l) by eq. (8).
 
+    For τ > 1/2 the same derivative is taken of s = r + ψ(1 − τ) (l − r), ψ(σ) = 1 − φ(1 − σ)
+    (from the nearer end, as in jaxspline/_two_step.py), so that the weights ψ^(a)(0) = 0 are
+    exact at τ = 1 and s^(j)(1) = r^(j)(1) to the last digit.
+
     Args:
       phi: the smoothing function.
       left_jet, right_jet: tuples ``(p, p', ..., p^(k))`` of arrays ``(N, d)``.
@@ -46,15 +50,25 @@ def leibniz_derivative(phi, left_jet, right_jet, h, tau, order: int):
       order: j >= 0.
     Returns ``(N, d)``.
     """
-    dtl = tau * h
-    dtr = (tau - 1.0) * h
-    out = taylor_derivative(left_jet, dtl, order)
+    far = tau > 0.5
+    pick = lambda a, b: tuple(  # noqa: E731
+        jnp.where(far[..., None], x, y) for x, y in zip(a, b, strict=True)
+    )
+    start, end = pick(right_jet, left_jet), pick(left_jet, right_jet)
+    dt_start = jnp.where(far, tau - 1.0, tau) * h
+    dt_end = jnp.where(far, tau, tau - 1.0) * h
+    out = taylor_derivative(start, dt_start, order)
     for a in range(order + 1):
-        diff = taylor_derivative(right_jet, dtr, order - a) - taylor_derivative(
-            left_jet, dtl, order - a
+        diff = taylor_derivative(end, dt_end, order - a) - taylor_derivative(
+            start, dt_start, order - a
         )
-        weight = math.comb(order, a) * phi(tau, order=a) * h ** (-a)
-        out = out + weight[..., None] * diff
+        if phi.symmetric:  # ψ = φ: one polynomial at min(τ, 1 − τ)
+            u = jnp.where(far, 1.0 - tau, tau)
+            w = jnp.where(far, (-1.0) ** a, 1.0) * phi(u, order=a) if a % 2 else phi(u, order=a)
+        else:
+            w = jnp.where(far, (-1.0) ** a * phi.reflected(1.0 - tau, order=a),
+                          phi(tau, order=a))
+        out = out + (math.comb(order, a) * w * h ** (-a))[..., None] * diff
     return out
 
 

@@ -14,6 +14,16 @@ geodesics and the blend is the geodesic from l(τ) to r(τ) at fraction φ(τ). 
 keeps the j-jet of l at τ = 0 and of r at τ = 1 for all j <= m, the same code serves every
 manifold; it never asks which manifold it holds.
 
+**From the nearer end.** The blend is evaluated as geodesic(l, r, φ(τ)) for τ <= 1/2 and as
+geodesic(r, l, ψ(1 − τ)) for τ > 1/2, with ψ(σ) = 1 − φ(1 − σ) (jaxspline/_smoothing.py): the
+same point, since geodesic(p, q, w) = geodesic(q, p, 1 − w), but now the weight and its
+derivatives up to order m are exactly zero at *both* ends. From the left, φ^(j)(1) are
+rounding residues of the monomial form that h^(−j) amplifies, and l + (r − l) loses the digits
+of r when the extrapolated l is long. So s(1) = r(1) and its jet are as exact as at τ = 0
+(Theorem 3.1 at the right end, C^m continuity from the left). On a double cover the
+right-end result is mapped to the representative nearest l (``nearest_representative``), so
+quaternion outputs do not change sign at τ = 1/2.
+
 Two layouts of the same steps: :func:`segment_point` for one query on single points (the
 *row* layout, vmapped over gathered frames), and :func:`segment_columns` for a batch of
 queries on columns (tuples of 1-D arrays, the manifold's ``*_columns`` methods; the default
@@ -21,6 +31,9 @@ layout of every evaluator, see jaxspline/_fast.py).
 """
 
 from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
 
 __all__ = ["segment_point", "segment_columns", "left_component", "right_component"]
 
@@ -40,7 +53,7 @@ def segment_point(manifold, phi, p0, d0, p1, d1, h, tau):
 
     Args:
       manifold: a :class:`~jaxspline.manifolds.Manifold`.
-      phi: a smoothing function (callable τ -> φ(τ)).
+      phi: a :class:`~jaxspline.Smoothing` (φ, and its reflection ψ for τ > 1/2).
       p0, p1: the points at the left and right knots, each of ``manifold.point_shape``.
       d0, d1: tuples of derivatives (orders 1..k) at those knots, tangent coordinates.
       h: the segment length t_{i+1} − t_i (scalar).
@@ -48,7 +61,9 @@ def segment_point(manifold, phi, p0, d0, p1, d1, h, tau):
     """
     left = left_component(manifold, p0, d0, h, tau)
     right = right_component(manifold, p1, d1, h, tau)
-    return manifold.geodesic(left, right, phi(tau))
+    far, start, end, w = _from_nearer_end(phi, left, right, tau)
+    out = manifold.geodesic(start, end, w)
+    return _select(far, manifold.nearest_representative(out, left), out)
 
 
 def segment_columns(manifold, phi, p0, d0, p1, d1, h, tau):
@@ -56,7 +71,7 @@ def segment_columns(manifold, phi, p0, d0, p1, d1, h, tau):
 
     Args:
       manifold: a :class:`~jaxspline.manifolds.Manifold`.
-      phi: a smoothing function (callable τ -> φ(τ), elementwise).
+      phi: a :class:`~jaxspline.Smoothing` (elementwise in τ).
       p0, p1: the knot points as columns (``manifold.to_columns``), arrays of shape (N,).
       d0, d1: tuples (orders 1..k) of tangent columns (``manifold.tangent_to_columns``).
       h, tau: segment lengths and local parameters, shape (N,).
@@ -66,4 +81,23 @@ def segment_columns(manifold, phi, p0, d0, p1, d1, h, tau):
     """
     left = manifold.component_columns(p0, d0, tau * h)
     right = manifold.component_columns(p1, d1, (tau - 1.0) * h)
-    return manifold.geodesic_columns(left, right, phi(tau))
+    far, start, end, w = _from_nearer_end(phi, left, right, tau)
+    out = manifold.geodesic_columns(start, end, w)
+    return _select(far, manifold.nearest_representative_columns(out, left), out)
+
+
+def _select(far, a, b):
+    """``a`` where ``far`` else ``b``, leaf by leaf (points, columns or tuples of them)."""
+    return jax.tree.map(lambda x, y: jnp.where(far, x, y), a, b)
+
+
+def _from_nearer_end(phi, left, right, tau):
+    """The blend's geodesic from the nearer end (module docstring): returns
+    ``(far, start, end, w)`` with far = τ > 1/2 and s = geodesic(start, end, w), w = φ(τ) from
+    l to r, or ψ(1 − τ) from r to l (1 − τ is exact for τ >= 1/2)."""
+    far = tau > 0.5
+    if phi.symmetric:  # ψ = φ: one polynomial at min(τ, 1 − τ)
+        w = phi(jnp.where(far, 1.0 - tau, tau))
+    else:
+        w = jnp.where(far, phi.reflected(1.0 - tau), phi(tau))
+    return far, _select(far, right, left), _select(far, left, right), w

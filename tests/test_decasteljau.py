@@ -11,6 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from jaxspline import smoothing
 from jaxspline._decasteljau import (
     EvaluationCount,
     decasteljau_control_points,
@@ -182,7 +183,7 @@ def test_counts_match_the_algorithms(m):
     assert M.calls["exp"] == c.exp - c.geodesic  # control points; geodesics are direct here
     two_step = pytest.importorskip("jaxspline._two_step")
     M = _Counting()
-    two_step.segment_point(M, lambda t: t, p0, (v0,), p1, (v1,), 1.0, 0.3)
+    two_step.segment_point(M, smoothing(m), p0, (v0,), p1, (v1,), 1.0, 0.3)
     c2 = evaluation_counts(m)["two_step"]
     assert M.calls["geodesic"] == c2.geodesic
     assert M.calls["component"] == c2.exp - c2.geodesic  # two components, one exp each

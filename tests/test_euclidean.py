@@ -6,7 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 from jax.experimental import checkify
 from jax.test_util import check_grads
@@ -30,15 +30,35 @@ def rel_err(a, b):
     return np.max(np.abs(a - b)) / max(1.0, np.max(np.abs(b)))
 
 
-@pytest.mark.parametrize("d,k,m", CASES)
-def test_theorem_3_1_interpolation_and_vanishing_derivatives(d, k, m):
-    times, points, derivs = random_frames(d * 10 + k * 3 + m, 6, d, k)
+SPREADS = [(1e-2, 1e-1), (0.3, 2.0), (10.0, 100.0)]  # knot spacings: short, unit, long
+
+
+def knot_rel_err(got, want):
+    """Per knot: max |got − want| / max(1, max |want|) (a row per knot), then the worst knot."""
+    got, want = np.asarray(got), np.asarray(want)
+    err = np.max(np.abs(got - want), axis=-1) / np.maximum(1.0, np.max(np.abs(want), axis=-1))
+    return float(np.max(err))
+
+
+@pytest.mark.parametrize("spread", SPREADS)
+@pytest.mark.parametrize("d,k,m", [*CASES, (2, 1, 12), (3, 4, 9)])
+def test_theorem_3_1_interpolation_and_vanishing_derivatives(d, k, m, spread):
+    """Conditions (1)/(12) at every knot, the last one (τ = 1) included, for m up to 12 and
+    knot spacings 1e-2..1e2: s^(j)(t_i) is the data for j <= k and 0 for k < j <= m, to 1e-12
+    relative per knot (README, Numerical guarantees). The right end is evaluated from ψ, the
+    reflection of φ, whose derivatives vanish exactly there (jaxspline/_smoothing.py)."""
+    times, points, derivs = random_frames(d * 10 + k * 3 + m, 6, d, k, spread)
     s = js.interpolate(times, points, *derivs, m=m)
     frames = [points, *derivs]
     for j in range(m + 1):
         got = s.derivative(times, order=j)
         want = frames[j] if j <= k else np.zeros_like(points)
-        assert rel_err(got, want) < 1e-12, j  # conditions (1) / (12), s^(j)(t_i) = 0 for j > k
+        assert knot_rel_err(got, want) <= 1e-12, j
+        # from the left: segment i−1 at τ = 1 (a one-segment spline is that segment)
+        for i in (1, len(times) - 1):
+            seg = js.interpolate(times[i - 1 : i + 1], points[i - 1 : i + 1],
+                                 *[dd[i - 1 : i + 1] for dd in derivs], m=m)
+            assert knot_rel_err(seg.derivative(times[i], j), want[i]) <= 1e-12, (i, j)
 
 
 @pytest.mark.parametrize("d,k,m", CASES)
@@ -56,7 +76,7 @@ def test_eq_11_and_one_sided_limits(d, k, m):
         mid = 0.5 * (times[i - 1] + t_i)  # the one-segment spline is the full spline's segment
         np.testing.assert_array_equal(left.derivative(mid, 2), s.derivative(mid, 2))
         for j in range(m + 1):  # C^m: one-sided limits agree up to order m
-            assert rel_err(left.derivative(t_i, j), s.derivative(t_i, j)) < 1e-11
+            assert rel_err(left.derivative(t_i, j), s.derivative(t_i, j)) < 1e-12
             assert rel_err(right.derivative(t_i, j), s.derivative(t_i, j)) < 1e-12
         # eq. (11) at tau = 0 of segment i: s^(m+1) = gamma m! (r(0) - l(0)) / h^(m+1)
         h = times[i + 1] - times[i]
@@ -269,11 +289,14 @@ def test_validate_under_jit_and_vmap():
     n=st.integers(2, 6),
     d=st.integers(1, 3),
     k=st.integers(0, 3),
-    extra=st.integers(0, 2),
+    extra=st.integers(0, 9),
     spread=st.sampled_from([(1e-3, 1e-2), (0.3, 3.0), (10.0, 100.0)]),
 )
+@example(seed=3, n=5, d=2, k=3, extra=9, spread=(1e-3, 1e-2))  # m = 12, shortest spacing
+@example(seed=4, n=6, d=3, k=2, extra=3, spread=(10.0, 100.0))  # long spacing
 def test_property_interpolation_conditions(seed, n, d, k, extra, spread):
-    m = max(1, k) + extra
+    """Theorem 3.1 with per-knot orders (Remark 3.3), m <= 12: 1e-12 relative per knot."""
+    m = min(12, max(1, k) + extra)
     times, points, derivs = random_frames(seed, n, d, k, spread)
     orders = np.random.default_rng(seed).integers(0, k + 1, n)
     s = js.interpolate(times, points, *derivs, m=m, orders=orders)
@@ -282,10 +305,7 @@ def test_property_interpolation_conditions(seed, n, d, k, extra, spread):
         want = points if j == 0 else np.stack(
             [derivs[j - 1][i] if j <= orders[i] else np.zeros(d) for i in range(n)]
         ) if j <= k else np.zeros_like(points)
-        h_min = np.min(np.diff(times))
-        # relative to the size of the j-th derivative the data induce on the shortest segment
-        scale = max(1.0, np.max(np.abs(want)), np.max(np.abs(points)) / h_min**j)
-        assert np.max(np.abs(got - want)) <= 1e-9 * scale, (j, np.max(np.abs(got - want)))
+        assert knot_rel_err(got, want) <= 1e-12, (j, knot_rel_err(got, want))
 
 
 def test_validate_names_the_batch_element_and_knot_under_jit_and_vmap():

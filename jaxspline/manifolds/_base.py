@@ -91,6 +91,14 @@ class Manifold(abc.ABC):
         """Point at fraction ``w`` (a scalar) along the geodesic from p (w=0) to q (w=1)."""
         return self.exp(p, w * self.log(p, q))
 
+    def nearest_representative(self, p: Array, ref: Array) -> Array:
+        """The array representing the same point as ``p`` that lies nearest ``ref``: ``p``
+        itself, except on a double cover (unit quaternions: ±p). The two-step engine uses it
+        when it evaluates a segment from its right end (jaxspline/_two_step.py), so that the
+        representation stays continuous where the evaluation switches ends."""
+        del ref
+        return p
+
     @abc.abstractmethod
     def to_ambient(self, p: Array, v: Array) -> Array:
         """Embedded velocity (ambient array shaped like a point) of tangent coordinates v."""
@@ -168,6 +176,11 @@ class Manifold(abc.ABC):
     def geodesic_columns(self, p, q, w):
         """:meth:`geodesic` on columns (``w`` broadcastable against the columns)."""
         return self._vmap_columns(lambda ps, _, x: self.geodesic(ps[0], ps[1], x), (p, q), (), w)
+
+    def nearest_representative_columns(self, p, ref):
+        """:meth:`nearest_representative` on columns."""
+        del ref
+        return p
 
     # --- sampling and checks -------------------------------------------------------------
     @abc.abstractmethod

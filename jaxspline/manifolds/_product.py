@@ -109,6 +109,10 @@ class Product(Manifold):
         p, q = self._check(p, "p"), self._check(q, "q")
         return tuple(f.geodesic(pi, qi, w) for f, pi, qi in zip(self.factors, p, q, strict=True))
 
+    def nearest_representative(self, p, ref):
+        """Factorwise nearest representatives."""
+        return self._map("nearest_representative", self._check(p, "p"), self._check(ref, "ref"))
+
     def to_ambient(self, p, v):
         """Factorwise embedded velocities (a tuple of ambient arrays)."""
         return self._map("to_ambient", self._check(p, "p"), self._check(v, "v"))
@@ -152,6 +156,9 @@ class Product(Manifold):
         return tuple(
             f.geodesic_columns(pi, qi, w) for f, pi, qi in zip(self.factors, p, q, strict=True)
         )
+
+    def nearest_representative_columns(self, p, ref):
+        return self._map("nearest_representative_columns", p, ref)
 
     # --- sampling and checks ----------------------------------------------------------------
     def random_point(self, key, shape=(), dtype=None):

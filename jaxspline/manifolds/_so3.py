@@ -419,6 +419,21 @@ class SO3(MatrixLieGroup):
         rel = qmul_columns(q, pc) if self._spatial else qmul_columns(pc, q)
         return self._exp_columns(p, tuple(w * b for b in qlog_columns(rel)))
 
+    def nearest_representative(self, p, ref):
+        """Quaternion points: ±p, whichever has p·ref >= 0 (matrix points: p)."""
+        if not self._quat:
+            return p
+        return jnp.where(jnp.sum(p * ref, axis=-1, keepdims=True) < 0, -p, p)
+
+    def nearest_representative_columns(self, p, ref):
+        """On quaternion columns the sign flip of :meth:`nearest_representative`. Matrix
+        points compute in quaternion columns too, but :meth:`from_columns` forgets the sign,
+        so they skip it."""
+        if not self._quat:
+            return p
+        flip = sum(a * b for a, b in zip(p, ref, strict=True)) < 0
+        return tuple(jnp.where(flip, -c, c) for c in p)
+
     # --- conversions of points of this manifold ---
     def to_matrix(self, p: Array) -> Array:
         """A point (either representation, any batch shape) as a rotation matrix."""
