@@ -52,7 +52,7 @@ def _frame_columns(spline):
     """The knot points and derivatives as columns (pytrees of ``(n,)`` arrays)."""
     man = spline.manifold
     return (man.to_columns(spline.points),
-            tuple(man.tangent_to_columns(d) for d in spline.derivatives))
+            tuple(man.tangent_to_columns(d) for d in spline._engine_derivatives))
 
 
 def _gather(tree, idx):

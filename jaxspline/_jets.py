@@ -46,7 +46,7 @@ from jax.experimental import jet as _jet
 from ._numerics import taylor_mode
 from ._two_step import segment_point
 
-__all__ = ["segment_jet", "covariant_derivatives"]
+__all__ = ["segment_jet", "covariant_derivatives", "velocity_derivatives"]
 
 
 def _series(x, order):
@@ -158,3 +158,18 @@ def covariant_derivatives(manifold, jet: list, order: int) -> list:
         a, a_series = g_series[0], g_series[1:]
         out.append(manifold.project(s, a))
     return out
+
+
+def velocity_derivatives(manifold, jet: list, order: int) -> list:
+    """[ξ, ξ', ..., ξ^(order)] at one point from its time jet ``[s, s', ..., s^(order+1)]``:
+    the velocity ξ = project(s, ṡ) in tangent coordinates and its plain time derivatives (on
+    Lie groups, of the spatial or body velocity: angular acceleration, angular jerk, ...; the
+    data of a k-frame), by one jet of ``project`` along the jets of s and ṡ."""
+    if not 0 <= order <= len(jet) - 2:
+        raise ValueError(f"velocity_derivatives: need 0 <= order <= {len(jet) - 2}; got {order}")
+    s, s_series = jet[0], list(jet[1:])
+    if order == 0:
+        return [manifold.project(s, s_series[0])]
+    xi, xi_series = _tree_jet(manifold.project, (s, s_series[0]),
+                              (s_series[:order], s_series[1:order + 1]), manifold.taylor_mode)
+    return [xi, *xi_series]

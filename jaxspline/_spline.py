@@ -22,7 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _fast, _taylor
-from ._jets import covariant_derivatives, segment_jet
+from ._jets import covariant_derivatives, segment_jet, velocity_derivatives
 from ._knots import locate
 from ._smoothing import Smoothing
 from ._smoothing import smoothing as _make_smoothing
@@ -129,12 +129,24 @@ class Spline:
         # i = clip(searchsorted(times, t, "right") − 1, 0, n − 2), O(1) per query (_knots.py).
         return locate(self.times, jnp.asarray(t, dtype=self.dtype), self.extrapolate == "clamp")
 
+    @property
+    def _engine_derivatives(self) -> tuple:
+        """The frame derivatives the components take: ``derivatives``, extended with zeros
+        to order m where the manifold's component depends on them
+        (``Manifold.full_jet_component``, k >= 2: Lie groups, whose velocity derivatives of
+        orders k..m−1 then vanish at the knots, Theorem 3.1's conditions)."""
+        d = self.derivatives
+        if len(d) < 2 or not self.manifold.full_jet_component:
+            return d
+        return d + tuple(jax.tree.map(jnp.zeros_like, d[0]) for _ in range(self.m - len(d)))
+
     def _frames(self, idx):
         take = lambda x: x[idx]  # noqa: E731
         p0 = jax.tree.map(take, self.points)
         p1 = jax.tree.map(lambda x: x[idx + 1], self.points)
-        d0 = tuple(jax.tree.map(take, d) for d in self.derivatives)
-        d1 = tuple(jax.tree.map(lambda x: x[idx + 1], d) for d in self.derivatives)
+        derivs = self._engine_derivatives
+        d0 = tuple(jax.tree.map(take, d) for d in derivs)
+        d1 = tuple(jax.tree.map(lambda x: x[idx + 1], d) for d in derivs)
         return p0, d0, p1, d1
 
     # --- evaluation --------------------------------------------------------------------
@@ -179,6 +191,17 @@ class Spline:
     def velocity(self, t):
         """Velocity in tangent coordinates (ξ with ṡ = hat(ξ) s on spatial Lie groups)."""
         return self.covariant_derivative(t, 1)
+
+    def velocity_derivative(self, t, order: int = 1):
+        """ξ^(j)(t), the j-th time derivative of :meth:`velocity` in tangent coordinates,
+        shape ``(*t.shape, *tangent_shape)``. On Lie groups: of the spatial (body) angular
+        velocity or twist, j = 1 the angular acceleration, 2 the angular jerk; at the knots
+        they are the frame data ``derivatives[j]`` for j < k and 0 for k <= j < m. In R^d and
+        on spheres (ambient tangent coordinates) it is d^(j+1)s/dt^(j+1). j = 0 is the
+        velocity. (On SO(d) ξ' is also the covariant acceleration; higher orders and SE3
+        differ from :meth:`covariant_derivative`.)"""
+        order = _check_order("velocity_derivative", order, 0)
+        return _jit_velocity_derivative(self, jnp.asarray(t, dtype=self.dtype), order)
 
     def covariant_acceleration(self, t):
         """D ṡ/dt: the tangent projection of the ambient second derivative (Section 4.1),
@@ -242,6 +265,15 @@ class Spline:
         jets = self._jet(t.reshape(-1), order)
         man = self.manifold
         out = jax.vmap(lambda *j: covariant_derivatives(man, list(j), order)[-1])(*jets)
+        return jax.tree.map(lambda x: x.reshape(*shape, *x.shape[1:]), out)
+
+    def _velocity_derivative(self, t, order):
+        if isinstance(self.manifold, Euclidean):
+            return self._euclidean_derivative(t, order + 1)
+        shape = t.shape
+        jets = self._jet(t.reshape(-1), order + 1)
+        man = self.manifold
+        out = jax.vmap(lambda *j: velocity_derivatives(man, list(j), order)[-1])(*jets)
         return jax.tree.map(lambda x: x.reshape(*shape, *x.shape[1:]), out)
 
     def _euclidean_derivative(self, t, order):
@@ -314,6 +346,11 @@ def _jit_evaluate(spline, t, order, layout):
 @functools.partial(jax.jit, static_argnums=2)
 def _jit_covariant(spline, t, order):
     return spline._covariant(t, order)
+
+
+@functools.partial(jax.jit, static_argnums=2)
+def _jit_velocity_derivative(spline, t, order):
+    return spline._velocity_derivative(t, order)
 
 
 def _check_order(name, order, minimum):

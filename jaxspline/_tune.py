@@ -8,6 +8,10 @@ condition (the points at the knot times) exact by construction:
   coordinates. After unflattening, each free velocity u at its point p is mapped to
   ``project(p, to_ambient(p, u))``, the identity on R^d and Lie groups and the orthogonal
   projection onto T_p S^d on spheres, so the spline always receives tangent velocities.
+* ``"accelerations"``, ``"derivatives_3"``, ...: the frame derivatives of order 2, 3, ... at
+  the interior knots (the ends too with ``free_end_velocities``), in tangent coordinates (on
+  Lie groups the time derivatives of the velocity, jaxspline/manifolds/_lie.py). With the
+  points fixed, ``"jerk"`` and free accelerations give the analogue of a natural spline.
 * ``"times"``: the interior knot times, as
   t_j = t_0 + Σ_{i<j} h_i with h = softmax(θ) · (t_{n−1} − t_0): the endpoints are fixed and
   the times strictly increasing for every θ. θ starts at log h.
@@ -25,6 +29,7 @@ argument: pass the *same* object to reuse the compilation.
 from __future__ import annotations
 
 import functools
+import re
 import sys
 import threading
 from typing import Any, NamedTuple
@@ -41,8 +46,21 @@ from .manifolds._euclidean import Euclidean
 
 __all__ = ["tune", "TuneHistory", "FREE_PARAMETERS"]
 
-#: Names accepted in ``free``.
-FREE_PARAMETERS = ("velocities", "times", "smoothing")
+#: Names accepted in ``free`` (besides ``"derivatives_3"``, ``"derivatives_4"``, ...: the
+#: frame derivatives of those orders, named as in the frame files).
+FREE_PARAMETERS = ("velocities", "accelerations", "times", "smoothing")
+
+
+def _derivative_order(name: str) -> int | None:
+    """The frame derivative order a ``free`` name stands for (None for times/smoothing)."""
+    if name == "velocities":
+        return 1
+    if name == "accelerations":
+        return 2
+    match = re.fullmatch(r"derivatives_(\d+)", name)
+    if match and int(match.group(1)) >= 3:
+        return int(match.group(1))
+    return None
 
 
 class TuneHistory(NamedTuple):
@@ -98,11 +116,17 @@ def _prepare(spline: Spline, free, free_ends: bool, smoothing_degree: int):
             p0 = jnp.zeros(smoothing_degree + 1, dtype=spline.dtype).at[0].set(1.0)
             spline = spline.replace(smoothing=Smoothing(phi.m, None, p0))
         params["smoothing"] = spline.smoothing.params
-    if "velocities" in free:
-        if spline.k < 1:
-            raise ValueError("tune: free 'velocities' needs a spline with velocities (k >= 1)")
-        v = spline.velocities
-        params["velocities"] = v if free_ends else jax.tree.map(lambda x: x[1:-1], v)
+    for name in free:
+        j = _derivative_order(name)
+        if j is None:
+            continue
+        if spline.k < j:
+            raise ValueError(
+                f"tune: free {name!r} needs a spline with derivatives of order {j} (k >= {j}); "
+                f"got k = {spline.k}"
+            )
+        d = spline.derivatives[j - 1]
+        params[name] = d if free_ends else jax.tree.map(lambda x: x[1:-1], d)
     if "times" in free:
         params["times"] = jnp.log(spline.times[1:] - spline.times[:-1])
     return params, spline
@@ -113,17 +137,22 @@ def _merge(params, base: Spline, free_ends: bool) -> Spline:
     changes = {}
     if "smoothing" in params:
         changes["smoothing"] = Smoothing(base.smoothing.m, None, params["smoothing"])
-    if "velocities" in params:
-        man = base.manifold
-        u = params["velocities"]
+    derivatives = list(base.derivatives)
+    man = base.manifold
+    for name, u in params.items():
+        j = _derivative_order(name)
+        if j is None:
+            continue
         pts = base.points if free_ends else jax.tree.map(lambda x: x[1:-1], base.points)
-        if not isinstance(man, Euclidean):
+        if j == 1 and not isinstance(man, Euclidean):
             u = jax.vmap(lambda p, w: man.project(p, man.to_ambient(p, w)))(pts, u)
         if not free_ends:
             u = jax.tree.map(
-                lambda v, w: jnp.concatenate([v[:1], w, v[-1:]], axis=0), base.velocities, u
+                lambda v, w: jnp.concatenate([v[:1], w, v[-1:]], axis=0), derivatives[j - 1], u
             )
-        changes["velocities"] = u
+        derivatives[j - 1] = u
+    if any(_derivative_order(name) for name in params):
+        changes["derivatives"] = tuple(derivatives)
     if "times" in params:
         t = base.times
         h = jax.nn.softmax(params["times"]) * (t[-1] - t[0])
@@ -444,7 +473,10 @@ def tune(
       objective: a callable ``spline -> scalar`` or a name from
         :data:`jaxspline.OBJECTIVES` (``"acceleration"``, ``"jerk"``, ``"velocity"``, ``"snap"``,
         ``"arc_length"``, ``"peak_speed"``, ``"peak_acceleration"``, ``"total_time"``).
-      free: a subset of ``("velocities", "times", "smoothing")`` (a string is one name).
+      free: a subset of ``("velocities", "accelerations", "derivatives_3", ...,
+        "times", "smoothing")`` (a string is one name): the frame derivatives of those
+        orders at the interior knots (in tangent coordinates; on Lie groups the velocity's
+        time derivatives, issue 13), the interior knot times, the smoothing function.
       optimizer: ``None`` (default): L-BFGS, with optax's ``scale_by_lbfgs`` directions
         (memory 10) and a weak-Wolfe line search (c1 = 1e-4, c2 = 0.9), in a loop that
         compiles the objective's value-and-gradient once (see ``_lbfgs_loop``). Or any optax
@@ -458,7 +490,8 @@ def tune(
       ftol: with the default optimizer, a line search that finds no decrease counts as
         converged when the last accepted step decreased f by <= ftol (1 + |f|); default
         √eps of the dtype (1.5e-8 in float64, 3.5e-4 in float32).
-      free_end_velocities: also free the velocities at the first and last knots.
+      free_end_velocities: also free the free derivatives (velocities, accelerations, ...) at
+        the first and last knots.
       smoothing_degree: degree q of g when φ_m is converted to the learnable family
         (``q + 1`` parameters; φ then has degree 2m + 2q + 1).
       callback: ``callback(step, loss, grad_norm)`` called on the host every ``every`` steps
@@ -491,7 +524,7 @@ def tune(
     if isinstance(free, str):
         free = (free,)
     free = tuple(free)
-    unknown = [f for f in free if f not in FREE_PARAMETERS]
+    unknown = [f for f in free if f not in FREE_PARAMETERS and _derivative_order(f) is None]
     if unknown or not free:
         raise ValueError(
             f"tune: `free` must be a non-empty subset of {FREE_PARAMETERS}; got {free!r}"

@@ -123,16 +123,18 @@ def test_dataclasses_are_frozen_hashable_and_validated():
             SO(bad)
     with pytest.raises(TypeError):  # convention is keyword-only
         SO3("body")
-    assert SO3().max_order == 2 and SO(4).max_order == 2 and SE3().max_order == 2
+    # k-frames of any order k <= m (tests/test_kframes.py); interpolate enforces k <= m
+    assert SO3().max_order >= 10**6 and SO(4).max_order >= 10**6 and SE3().max_order >= 10**6
     assert (SO(5).dim, SO(5).tangent_shape, SO(5).point_shape) == (10, (10,), (5, 5))
     assert (SE3().dim, SO3(representation="quaternion").point_shape) == (6, (4,))
 
 
 @pytest.mark.parametrize("man", MANIFOLDS, ids=IDS)
-def test_component_rejects_k3(man):
+def test_component_takes_k3(man):
+    """A 3-frame component passes through p (its velocity jets: tests/test_kframes.py)."""
     p, _, v, w = _data(man, 0)
-    with pytest.raises(ValueError, match="k <= 2"):
-        man.component(p, (v, w, w), 0.1)
+    out = man.component(p, (v, w, w), 0.0)
+    assert _same_point(man, out, p) < TIGHT
 
 
 # --- hat / vee and the coordinate ordering --------------------------------------------------

@@ -269,3 +269,26 @@ def test_manifold_tuning(name, objective):
     order = {"acceleration": 2, "jerk": 3}[objective]
     final = float(js.energy(tuned, order))
     assert abs(final - loss[-1]) <= 1e-12 * abs(loss[-1])
+
+
+def test_free_accelerations_on_so3():
+    """2-frames on SO3 with free velocities and angular accelerations (issue 13), 8 L-BFGS
+    steps of the covariant jerk energy: the loss never increases and ends below 90% of the
+    start; the points stay exact (1e-12) and the tuned spline's velocity derivatives at the
+    knots are the tuned accelerations (1e-10); the end frames are untouched."""
+    s = _manifold_problem(jm.SO3())
+    s = js.interpolate(s.times, s.points, s.velocities, jnp.zeros_like(s.velocities), m=3,
+                       manifold=s.manifold)
+    tuned, hist = js.tune(s, "jerk", free=("velocities", "accelerations"), steps=8)
+    loss = np.asarray(hist.loss)
+    assert np.all(np.isfinite(loss)) and int(hist.status) != 3
+    assert np.all(np.diff(loss) <= 1e-9 * loss[0]) and loss[-1] < 0.9 * loss[0]
+    np.testing.assert_allclose(tuned(tuned.times), s.points, atol=1e-12)
+    acc = np.asarray(tuned.derivatives[1])
+    assert np.abs(acc[1:-1]).max() > 1e-3  # the interior accelerations moved
+    np.testing.assert_array_equal(acc[[0, -1]], 0.0)
+    np.testing.assert_allclose(tuned.velocity_derivative(tuned.times, 1), acc, atol=1e-10)
+    with pytest.raises(ValueError, match="derivatives of order 3"):
+        js.tune(s, "jerk", free="derivatives_3")
+    with pytest.raises(ValueError, match="`free` must be"):
+        js.tune(s, "jerk", free="derivatives_1")

@@ -59,8 +59,13 @@ Array = Any
 class Manifold(abc.ABC):
     """Abstract manifold. Subclasses are frozen dataclasses (hashable, static)."""
 
-    #: Highest derivative order accepted in a frame (1 on curved spaces; R^d: any).
+    #: Highest derivative order accepted in a frame (R^d and Lie groups: any; spheres: 1).
     max_order: ClassVar[int] = 1
+    #: True when the component of a k-frame depends on the derivatives of orders k+1..m
+    #: being zero (Lie groups: the velocity's derivatives vanish there); the engine then
+    #: passes frames extended with zeros to order m (``Spline._engine_derivatives``). In R^d
+    #: zeros add nothing to the Taylor polynomial, so it is False.
+    full_jet_component: ClassVar[bool] = False
 
     # --- shapes -------------------------------------------------------------------------
     @property

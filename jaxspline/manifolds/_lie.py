@@ -16,11 +16,22 @@ with E = ``group_exp``, L = ``group_log`` and P = ``project_algebra``. So in the
 convention ``geodesic(p, q, w) = e^{w B} p`` with ``B = Log(q p⁻¹)``, which is eq. (16)–(17)
 of the paper, and the left component of a 1-frame is ``l(t) = e^{t V} p`` (eq. 15).
 
-Frames of order k = 2 are accepted (``max_order = 2``; DESIGN.md): the component
-``l(dt) = E(dt V + dt² W / 2) p`` (body: ``p E(dt V + dt² W / 2)``) passes through p with
-velocity V and with dΞ/dt = W at dt = 0, where Ξ = ṡ s⁻¹ (body: s⁻¹ ṡ) is the velocity in
-tangent coordinates. (With A(t) = t V + t² W/2, Ξ = dexp_A(Ȧ) = Ȧ + [A, Ȧ]/2 + ..., so
-Ξ(0) = V and Ξ'(0) = Ä(0) + [Ȧ(0), Ȧ(0)]/2 = W.)
+**k-frames of any order** (issue 13). The data at a knot are the point p, the velocity ξ
+(ṡ = hat(ξ) s, body s hat(ξ)) and the time derivatives ξ', ξ'', ..., ξ^(K−1) of the velocity
+(angular acceleration, angular jerk, ... on SO3). The component is l(dt) = E(A(dt)) p (body:
+p E(A(dt))) with A(t) = Σ_{n=1}^{K} a_n t^n in the Lie algebra chosen so that the velocity of l
+has exactly those derivatives at dt = 0. The velocity of E(A) p is ξ = dexp_A(Ȧ) (spatial;
+body: dexp_{−A}(Ȧ)), so Ȧ = dexp_A⁻¹(ξ) = Σ_j (B_j / j!) ad_A^j ξ (Bernoulli numbers B_0 = 1,
+B_1 = −1/2, B_2 = 1/6, B_4 = −1/30, ...; body: ad_{−A}, so the one odd term B_1 changes sign).
+Comparing powers of t with ξ(t) = Σ_q w_q t^q, w_q = ξ^(q)(0)/q!, gives the recurrence
+
+    (n + 1) a_{n+1} = Σ_{j=0}^{n} (B_j / j!) T_j[n],   T_0[n] = w_n,
+    T_j[n] = Σ_{i=1}^{n} [a_i, T_{j−1}[n − i]]         (the t^n coefficient of ad_A^j ξ),
+
+each a_{n+1} needing only a_1..a_n (:meth:`MatrixLieGroup.magnus_coefficients`). So a_1 = ξ,
+a_2 = ξ'/2, a_3 = (ξ'' − ½[ξ, ξ'])/6, ... The engine passes the frame with zeros up to order
+m (``full_jet_component``), so that, as in R^d (Theorem 3.1), the velocity's derivatives of
+orders k..m−1 vanish at the knot; a 1-frame is the geodesic E(dt ξ) p (eq. 15) whatever m is.
 
 Matrix products use ``precision="highest"`` so that float32 results do not depend on the
 accelerator's default (TF32 on recent GPUs).
@@ -30,6 +41,9 @@ from __future__ import annotations
 
 import abc
 import dataclasses
+import functools
+import math
+from fractions import Fraction
 from typing import ClassVar
 
 import jax
@@ -69,8 +83,11 @@ class MatrixLieGroup(Manifold):
 
     convention: str = dataclasses.field(default="spatial", kw_only=True)
 
-    #: Frames with velocities and accelerations (k = 2) are accepted; see :meth:`component`.
-    max_order: ClassVar[int] = 2
+    #: Frames of any order k (<= m) are accepted; see :meth:`component`.
+    max_order: ClassVar[int] = 10**9
+    #: The component of a k-frame (k >= 2) is chosen with the velocity's derivatives of orders
+    #: k..m−1 zero at the knot, so the engine passes the frame extended with zeros to order m.
+    full_jet_component: ClassVar[bool] = True
 
     def __post_init__(self):
         if self.convention not in _CONVENTIONS:
@@ -153,31 +170,81 @@ class MatrixLieGroup(Manifold):
         return self.project_algebra(self.compose(self.inverse(p), a))
 
     def component(self, p, derivatives, dt):
-        """Left/right component of a k-frame, k = 1 or 2 (eq. 15; DESIGN.md for k = 2).
+        """Left/right component of a K-frame (eq. 15 for K = 1; the module docstring).
 
-        k = 1: ``exp(p, dt V)``. k = 2: ``E(dt V + dt² W / 2) p`` (body:
-        ``p E(dt V + dt² W / 2)``), whose velocity Ξ (= ṡ s⁻¹, body s⁻¹ ṡ) is V and whose
-        dΞ/dt is W at dt = 0.
+        ``E(A(dt)) p`` (body: ``p E(A(dt))``) with A of degree K whose velocity ξ (= ṡ s⁻¹,
+        body s⁻¹ ṡ) has ξ^(q)(0) = ``derivatives[q]`` for q < K. K = 1: ``exp(p, dt ξ)``;
+        K = 2: A = dt ξ + dt² ξ' / 2.
 
         Args:
           p: the knot point, ``point_shape``.
-          derivatives: ``(V,)`` or ``(V, W)``, each of ``tangent_shape``.
+          derivatives: ``(ξ, ξ', ..., ξ^(K−1))``, each of ``tangent_shape``.
           dt: real time since the knot (scalar; negative for the right component).
         """
         return self.exp(p, self.algebra_argument(derivatives, dt))
 
+    def bracket(self, x: Array, y: Array) -> Array:
+        """The Lie bracket [x, y] = vee(hat(x) hat(y) − hat(y) hat(x)) of one pair of algebra
+        coordinates."""
+        a, b = self.hat(x), self.hat(y)
+        return self.vee(matmul(a, b) - matmul(b, a))
+
+    def bracket_columns(self, x, y):
+        """:meth:`bracket` on tuples of tangent columns (the batched layout)."""
+        out = jax.vmap(self.bracket)(*(
+            jnp.stack([jnp.ravel(c) for c in jnp.broadcast_arrays(*z)], axis=-1) for z in (x, y)
+        ))
+        shape = jnp.broadcast_shapes(*(jnp.shape(c) for c in (*x, *y)))
+        return tuple(out[:, i].reshape(shape) for i in range(out.shape[-1]))
+
+    def magnus_coefficients(self, derivatives):
+        """[a_1, ..., a_K] with A(t) = Σ_n a_n t^n the algebra curve of :meth:`component`.
+
+        ``derivatives`` = (ξ, ξ', ..., ξ^(K−1)) as arrays (one point) or tuples of columns;
+        the recurrence of the module docstring, with static loops (O(K³) brackets)."""
+        columns = isinstance(derivatives[0], tuple)
+        br = self.bracket_columns if columns else self.bracket
+        tmap = jax.tree.map
+        K = len(derivatives)
+        w = [tmap(lambda x, q=q: x / math.factorial(q), d) for q, d in enumerate(derivatives)]
+        sign = 1.0 if self._spatial else -1.0  # B_1 = −1/2; body: ad_{−A} flips it
+        a = []  # a[i] = a_{i+1}
+        T = [[w[n] for n in range(K)]]  # T[j][n]: the t^n coefficient of ad_A^j ξ
+        for n in range(K):
+            for j in range(1, n + 1):
+                if len(T) == j:
+                    T.append([None] * K)
+                terms = [br(a[i - 1], T[j - 1][n - i]) for i in range(1, n + 1)
+                         if T[j - 1][n - i] is not None]
+                T[j][n] = functools.reduce(lambda x, y: tmap(jnp.add, x, y), terms)
+            total = w[n]
+            for j in range(1, n + 1):
+                c = _BERNOULLI[j] / math.factorial(j) * (sign if j == 1 else 1.0)
+                if c:
+                    total = tmap(lambda x, y, c=c: x + c * y, total, T[j][n])
+            a.append(tmap(lambda x, n=n: x / (n + 1), total))
+        return a
+
     def algebra_argument(self, derivatives, dt):
-        """The Lie-algebra argument of a component: dt V (k = 1) or dt V + dt² W / 2 (k = 2).
+        """A(dt) = Σ_n a_n dt^n (:meth:`magnus_coefficients`); dt ξ for a 1-frame.
 
         ``derivatives`` holds arrays (one point) or tuples of columns (the batched layout);
         ``dt`` broadcasts against them."""
-        k = len(derivatives)
-        if k == 1:
+        if len(derivatives) == 1:
             return jax.tree.map(lambda v: dt * v, derivatives[0])
-        if k == 2:
-            half = 0.5 * dt * dt
-            return jax.tree.map(lambda v, w: dt * v + half * w, *derivatives)
-        raise ValueError(
-            f"{type(self).__name__} accepts frames with velocities and accelerations "
-            f"(k <= {self.max_order}); got {k} derivative arrays"
-        )
+        a = self.magnus_coefficients(derivatives)
+        out = a[-1]
+        for an in reversed(a[:-1]):  # Horner: ((a_K dt + a_{K−1}) dt + ...) dt
+            out = jax.tree.map(lambda x, y: x * dt + y, out, an)
+        return jax.tree.map(lambda x: x * dt, out)
+
+
+def _bernoulli(n: int) -> list[float]:
+    """B_0..B_n with B_1 = −1/2 (Σ_{k<=j} C(j+1, k) B_k = 0), exactly, then rounded."""
+    b = [Fraction(1)]
+    for j in range(1, n + 1):
+        b.append(-sum(math.comb(j + 1, k) * b[k] for k in range(j)) / (j + 1))
+    return [float(x) for x in b]
+
+
+_BERNOULLI = _bernoulli(40)

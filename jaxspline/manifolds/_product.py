@@ -95,6 +95,11 @@ class Product(Manifold):
         """The smallest ``max_order`` of the factors."""
         return min(f.max_order for f in self.factors)
 
+    @property
+    def full_jet_component(self):  # type: ignore[override]
+        """True when any factor's component uses the zero derivatives up to order m."""
+        return any(f.full_jet_component for f in self.factors)
+
     # --- geometry -------------------------------------------------------------------------
     def exp(self, p, v):
         """Factorwise exp: ``(M_i.exp(p_i, v_i))_i``."""

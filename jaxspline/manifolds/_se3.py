@@ -190,6 +190,17 @@ class SE3(MatrixLieGroup):
     def vee(self, x):
         return jnp.concatenate([vee3(x[:3, :3]), x[:3, 3]])
 
+    def bracket_columns(self, x, y):
+        """[(ω₁, v₁), (ω₂, v₂)] = (ω₁ × ω₂, ω₁ × v₂ − ω₂ × v₁), the commutator of the hats."""
+        w1, v1, w2, v2 = x[:3], x[3:], y[:3], y[3:]
+        a, b = cross_columns(w1, v2), cross_columns(w2, v1)
+        return (*cross_columns(w1, w2), *(p - q for p, q in zip(a, b, strict=True)))
+
+    def bracket(self, x, y):
+        cols = self.bracket_columns(tuple(x[..., i] for i in range(6)),
+                                    tuple(y[..., i] for i in range(6)))
+        return jnp.stack(cols, axis=-1)
+
     def project_algebra(self, a):
         """(vee of the skew part of the rotation block, the translation column)."""
         return jnp.concatenate([_skew_vee3(a[:3, :3]), a[:3, 3]])

@@ -361,6 +361,13 @@ class SO3(MatrixLieGroup):
     def vee(self, x):
         return vee3(x)
 
+    def bracket_columns(self, x, y):
+        """[x, y] = x × y (so(3) with hat(x) hat(y) − hat(y) hat(x) = hat(x × y))."""
+        return cross_columns(x, y)
+
+    def bracket(self, x, y):
+        return jnp.stack(cross_columns(unstack(x), unstack(y)), axis=-1)
+
     def group_exp(self, xi):
         return quaternion_exp(xi) if self._quat else so3_exp(xi)
 

@@ -1,0 +1,235 @@
+"""k-frames of any order on Lie groups (issue 13; jaxspline/manifolds/_lie.py).
+
+float64. A knot's data are the point p, the velocity ξ and its time derivatives ξ', ξ'', ...
+(angular acceleration, angular jerk on SO3); the component is E(A(t)) p with A from the
+Magnus recurrence. Claims and tolerances:
+
+* At every knot, from both sides (the last knot and the left-hand limits included), on SO3
+  (matrices, quaternions; spatial and body), SE3 (spatial and body) and SO3 × R^3, k = 2 and
+  3 with per-knot orders 0..k, m = 3..5: ``velocity_derivative(t_i, q)`` is the data for
+  q < k_i and 0 for k_i <= q < m; 1e-10 relative to max(1, |data|) per knot. The spline
+  stays on the manifold (1e-12) and passes through the points (1e-12, as rotations for
+  quaternions).
+* Independent reference for the derivatives: nested ``jax.jvp`` in t of
+  ξ = vee(Ṙ Rᵀ) (spatial) / vee(Rᵀ Ṙ) (body) on the matrix evaluation ``spline(t)``, which
+  never sees the recurrence or the time jets; 1e-10 relative.
+* The recurrence against the closed forms of its first terms (A = Σ c_n t^n / n!):
+  c1 = ω, c2 = ω', c3 = ω'' ∓ ½[ω, ω'], c4 = ω''' ∓ [ω, ω''] (upper sign spatial); 1e-14.
+* A 1-frame component is the geodesic E(t ξ) p whatever m (bitwise); k = 2 with m = 2 is
+  E(t ξ + t² ξ'/2) p (the previous convention), to 1e-15.
+* Edge inputs with 2- and 3-frames (zero data, identical frames, a rotation by π − 1e-9):
+  values and gradients with respect to every derivative are finite, in float64 and float32.
+"""
+
+import functools
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from helpers import MANIFOLDS, knot_times
+
+import jaxspline as js
+from jaxspline.manifolds import SO3, Euclidean, Product
+from jaxspline.manifolds._lie import MatrixLieGroup
+from jaxspline.manifolds._so3 import vee3
+
+jax.config.update("jax_enable_x64", True)
+
+# (manifold, k, m): every group, both conventions, both SO3 representations and a product;
+# k = 2 and 3 with per-knot orders 0..k; m up to 5 (one compiled program per case).
+CASES = [("SO3", 2, 3), ("SO3", 3, 5), ("SO3_quat", 3, 4), ("SO3_body", 3, 4), ("SE3", 3, 4),
+         ("SE3_body", 2, 3), ("SO3xR3", 3, 3)]
+
+
+def _frames(man, seed, n, k):
+    """Knot times, points and k derivative arrays (standard normal tangent coordinates)."""
+    rng = np.random.default_rng(seed)
+    times = jnp.asarray(knot_times(rng, n, 0.5, 1.5))
+    points = man.random_point(jax.random.key(seed), (n,))
+
+    def normal(shape):
+        return jnp.asarray(rng.normal(size=(n, *shape)))
+
+    shape = man.tangent_shape
+    derivs = tuple(tuple(normal(s) for s in shape) if isinstance(man, Product) else normal(shape)
+                   for _ in range(k))
+    return times, points, derivs
+
+
+def _leaves(x):
+    return [np.asarray(a) for a in jax.tree.leaves(x)]
+
+
+def _knot_err(got, want):
+    """Worst knot of max |got − want| / max(1, max |want|) over the leaves (rows = knots)."""
+    out = 0.0
+    for g, w in zip(_leaves(got), _leaves(want), strict=True):
+        g, w = g.reshape(g.shape[0], -1), w.reshape(w.shape[0], -1)
+        assert np.all(np.isfinite(g))
+        err = np.max(np.abs(g - w), axis=1) / np.maximum(1.0, np.max(np.abs(w), axis=1))
+        out = max(out, float(err.max()))
+    return out
+
+
+@functools.partial(jax.jit, static_argnums=2)
+def _velocity_jet(s, t, m):
+    return [s.velocity_derivative(t, q) for q in range(m)]
+
+
+@pytest.mark.parametrize("name,k,m", CASES)
+def test_prescribed_derivatives_met_at_every_knot(name, k, m):
+    man = MANIFOLDS[name]
+    n = 5
+    times, points, derivs = _frames(man, 7 * k + m, n, k)
+    orders = np.array([k, 1, k - 1, 0, k])  # Remark 3.3: orders vary from knot to knot
+    s = js.interpolate(times, points, *derivs, m=m, manifold=man, orders=orders)
+
+    def want(q):
+        zero = jax.tree.map(jnp.zeros_like, derivs[0])
+        if q >= k:
+            return zero
+        keep = jnp.asarray(orders > q)
+        return jax.tree.map(lambda d, z: jnp.where(keep[:, None], d, z), derivs[q], zero)
+
+    # at every knot from the right (the last knot: from the left, τ = 1)
+    got = _velocity_jet(s, times, m)
+    for q in range(m):
+        assert _knot_err(got[q], want(q)) <= 1e-10, q
+    # from the left at the interior knots: segment i−1 at τ = 1 (a one-segment spline is that
+    # segment; one compiled program for all i)
+    cut = lambda x, i: jax.tree.map(lambda a: a[i - 1 : i + 1], x)  # noqa: E731
+    for i in range(1, n - 1):
+        seg = js.interpolate(times[i - 1 : i + 1], cut(points, i), *[cut(d, i) for d in derivs],
+                             m=m, manifold=man, orders=orders[i - 1 : i + 1])
+        left = _velocity_jet(seg, times[i : i + 1], m)
+        for q in range(m):
+            w = jax.tree.map(lambda x, i=i: x[i : i + 1], want(q))
+            assert _knot_err(left[q], w) <= 1e-10, (i, q)
+    # through the points and on the manifold
+    dense = jnp.linspace(times[0], times[-1], 41)
+    factors = man.factors if isinstance(man, Product) else (man,)
+    values = s(dense) if isinstance(man, Product) else (s(dense),)
+    for f, x in zip(factors, values, strict=True):
+        assert float(jnp.max(jax.vmap(f.point_error)(x))) <= 1e-12
+    at_knots = s(times)
+    for a, b in zip(jax.tree.leaves(at_knots), jax.tree.leaves(points), strict=True):
+        a, b = np.asarray(a), np.asarray(b)
+        if name == "SO3_quat":  # q and −q are the same rotation
+            d = np.minimum(np.abs(a - b).max(-1), np.abs(a + b).max(-1))
+        else:
+            d = np.abs(a - b).reshape(len(b), -1).max(-1)
+        assert d.max() <= 1e-12
+
+
+@functools.partial(jax.jit, static_argnums=2)
+def _nested_velocity(s, t, m):
+    """[ξ, ξ', ..., ξ^(m−1)] at scalar t by nested jvp of the matrix evaluation."""
+    spatial = s.manifold.convention == "spatial"
+
+    def xi(x):
+        r, rdot = jax.jvp(s, (x,), (jnp.ones_like(x),))
+        return vee3(rdot @ r.T) if spatial else vee3(r.T @ rdot)
+
+    out, f = [], xi
+    for _ in range(m):
+        out.append(f(t))
+        f = (lambda g: lambda x: jax.jvp(g, (x,), (jnp.ones_like(x),))[1])(f)
+    return out
+
+
+@pytest.mark.parametrize("name", ["SO3", "SO3_body"])
+def test_against_nested_forward_mode(name):
+    man = MANIFOLDS[name]
+    k, m = 3, 3
+    times, points, derivs = _frames(man, 3, 4, k)
+    s = js.interpolate(times, points, *derivs, m=m, manifold=man)
+    for i, t in enumerate(np.asarray(times)):
+        ref = _nested_velocity(s, jnp.asarray(t), m)
+        for q in range(m):
+            want = derivs[q][i] if q < k else jnp.zeros(3)
+            scale = max(1.0, float(jnp.max(jnp.abs(want))))
+            assert float(jnp.max(jnp.abs(ref[q] - want))) <= 1e-10 * scale, (i, q)
+    # and between the knots, the jets agree with nested forward mode too
+    t = jnp.asarray(0.5 * (times[1] + times[2]))
+    ref = _nested_velocity(s, t, m)
+    got = _velocity_jet(s, t[None], m)
+    for q in range(m):
+        assert float(jnp.max(jnp.abs(got[q][0] - ref[q]))) <= 1e-10 * max(
+            1.0, float(jnp.max(jnp.abs(ref[q])))), q
+
+
+@pytest.mark.parametrize("convention", ["spatial", "body"])
+def test_magnus_coefficients_closed_forms(convention):
+    man = SO3(convention=convention)
+    rng = np.random.default_rng(5)
+    w = [jnp.asarray(rng.normal(size=3)) for _ in range(4)]
+    a = man.magnus_coefficients(tuple(w))
+    c = [math.factorial(n + 1) * np.asarray(x) for n, x in enumerate(a)]
+    sgn = 1.0 if convention == "spatial" else -1.0
+    want = [w[0], w[1], w[2] - sgn * 0.5 * np.cross(w[0], w[1]),
+            w[3] - sgn * np.cross(w[0], w[2])]
+    for n in range(4):
+        np.testing.assert_allclose(c[n], want[n], atol=1e-14, rtol=0)
+    # the generic hat/vee bracket (SO(d), and the default of every group) is the cross product
+    x, y = w[0], w[1]
+    np.testing.assert_allclose(MatrixLieGroup.bracket(man, x, y), np.cross(x, y), atol=1e-15)
+
+
+def test_low_orders_keep_their_components():
+    """A 1-frame is the geodesic for every m, and a 2-frame with m = 2 is E(tξ + t²ξ'/2) p."""
+    man = SO3()
+    times, points, derivs = _frames(man, 11, 3, 2)
+    t = jnp.linspace(times[0], times[-1], 9)
+    one = [js.interpolate(times, points, derivs[0], m=m, manifold=man).components(t)
+           for m in (1, 2, 4)]
+    for other in one[1:]:
+        np.testing.assert_array_equal(np.asarray(one[0][0]), np.asarray(other[0]))
+    s = js.interpolate(times, points, *derivs, m=2, manifold=man)
+    p, v, acc = points[0], derivs[0][0], derivs[1][0]
+    dt = jnp.asarray(0.3)
+    np.testing.assert_allclose(  # the same formula, up to the order of the additions
+        np.asarray(man.component(p, (v, acc), dt)),
+        np.asarray(man.exp(p, dt * v + 0.5 * dt * dt * acc)), atol=1e-15, rtol=0)
+    assert s.k == 2
+
+
+def _edge_frames(dtype):
+    times = jnp.array([0.0, 0.7, 1.5], dtype)
+    axis = jnp.array([0.0, 0.0, 1.0], dtype)
+    so3 = SO3()
+    near_pi = jax.vmap(so3.group_exp)(jnp.stack([0 * axis, (np.pi - 1e-9) * axis, 0 * axis]))
+    ident = jnp.broadcast_to(jnp.eye(3, dtype=dtype), (3, 3, 3))
+    zero = jnp.zeros((3, 3), dtype)
+    return {"identical frames, zero data": (times, ident, zero),
+            "rotation by ~pi": (times, near_pi.astype(dtype), zero)}
+
+
+@pytest.mark.parametrize("dtype", [jnp.float64, jnp.float32])
+def test_edge_inputs_finite(dtype):
+    """k = 3 with per-knot orders (3, 2, 3): 3- and 2-frames at the edge inputs."""
+    man = SO3()
+
+    @jax.jit
+    def loss(derivs, times, points):
+        s = js.interpolate(times, points, *derivs, m=3, manifold=man, orders=np.array([3, 2, 3]))
+        t = jnp.concatenate([times, jnp.linspace(times[0], times[-1], 7)])
+        return jnp.sum(s.velocity_derivative(t, 2) ** 2) + jnp.sum(s(t))  # jerk: the top order
+
+    for case, (times, points, zero) in _edge_frames(dtype).items():
+        derivs = (zero, zero, zero)
+        val, grads = jax.value_and_grad(loss)(derivs, times, points)
+        assert np.isfinite(float(val)), case
+        for g in grads:
+            assert np.all(np.isfinite(np.asarray(g))), case
+
+
+def test_product_factors_take_their_own_derivatives():
+    """On SO3 × R^3 the R^3 factor's k-frame data are ordinary derivatives of the position."""
+    man = Product(SO3(), Euclidean(3))
+    times, points, derivs = _frames(man, 2, 4, 3)
+    s = js.interpolate(times, points, *derivs, m=3, manifold=man)
+    for j in (1, 2, 3):
+        got = s.derivative(times, j)[1]
+        np.testing.assert_allclose(np.asarray(got), np.asarray(derivs[j - 1][1]), atol=1e-12)
