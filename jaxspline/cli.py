@@ -17,7 +17,8 @@ Sub-commands::
         stay interpolated) and write the tuned frames to OUT.
 
 FRAMES is a JSON, CSV or NPZ file of times, points and velocities (and higher derivatives in
-R^d) that names its manifold; OUT is CSV, NPZ or JSON in the same schema (see
+R^d and on Lie groups, where they are the velocity's time derivatives) that names its
+manifold; OUT is CSV, NPZ or JSON in the same schema (see
 :mod:`jaxspline._io`), so every output is a valid FRAMES input. Bad input gives one line,
 ``jaxspline: error: FILE: row R: problem``, and exit status 2; outputs are written atomically.
 Computations run in float64 (the command enables ``jax_enable_x64``).
@@ -101,8 +102,9 @@ def _parser() -> argparse.ArgumentParser:
         type=int,
         default=0,
         metavar="K",
-        help="also write derivatives of orders 1..K (manifolds: K <= 2, the "
-        "velocity and covariant acceleration in tangent coordinates)",
+        help="also write derivatives of orders 1..K, as the frame files take them (Lie "
+        "groups: the velocity and its time derivatives, any K; spheres: K <= 2, the "
+        "velocity and the covariant acceleration)",
     )
 
     tune = sub.add_parser(
@@ -232,13 +234,14 @@ def _evaluate_chunk(spline, t, order):
     """(points, derivatives of orders 1..order) at times t, in one jitted program."""
     from .manifolds import Euclidean
 
+    man = spline.manifold
     out = [spline(t)]
     for j in range(1, order + 1):
-        if isinstance(spline.manifold, Euclidean):
+        if isinstance(man, Euclidean):
             out.append(spline.derivative(t, j))
-        elif j == 1:
-            out.append(spline.velocity(t))
-        else:
+        elif j <= man.max_order:  # the frame-file convention: ξ, ξ', ξ'', ... (Lie groups)
+            out.append(spline.velocity_derivative(t, j - 1))
+        else:  # spheres: the covariant acceleration
             out.append(spline.covariant_acceleration(t))
     return tuple(out)
 
@@ -301,14 +304,13 @@ def sample_spline(spline, times, order: int = 0, progress: bool = True):
 
 def _sample(args) -> int:
     from ._io import write_frames
-    from .manifolds import Euclidean
 
     if args.num < 2:
         raise _UsageError(f"--num must be >= 2; got {args.num}")
     if args.derivatives < 0:
         raise _UsageError(f"--derivatives must be >= 0; got {args.derivatives}")
     frames = _read(args)
-    if args.derivatives > 2 and not isinstance(frames.manifold, Euclidean):
+    if args.derivatives > max(2, frames.manifold.max_order):
         raise _UsageError(
             f"--derivatives: at most 2 on {frames.name} (the velocity and the covariant "
             f"acceleration); got {args.derivatives}"

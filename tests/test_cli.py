@@ -243,6 +243,34 @@ def test_sample_matches_the_library_and_writes_derivatives(tmp_path, capsys):
     assert header == "t,p0,p1,p2"
 
 
+def test_sample_writes_lie_group_frames_of_any_order(tmp_path):
+    """SO3 frames with angular accelerations (issue 13): ``sample --derivatives 3`` writes
+    the velocity and its first two time derivatives (the frame-file convention), equal to
+    ``velocity_derivative`` (1e-12 relative) and to the data at the knots (1e-10), and the
+    output reads back as a frame file."""
+    import jaxspline as js
+
+    name, times, points, omega = _frames("so3")
+    acc = np.array([[0.0, 1.0, 0.0], [0.5, 0.0, -0.2], [0.0, 0.3, 1.0]])
+    src = tmp_path / "so3.json"
+    src.write_text(json.dumps({"manifold": "so3", "m": 3, "times": times.tolist(),
+                               "points": points.tolist(), "velocities": omega.tolist(),
+                               "accelerations": acc.tolist()}))
+    out = tmp_path / "s.npz"
+    assert main(["sample", str(src), "--num", "9", "--derivatives", "3", "--out", str(out)]) == 0
+    z = np.load(out)
+    s = js.interpolate(jnp.asarray(times), jnp.asarray(points).reshape(3, 3, 3),
+                       jnp.asarray(omega), jnp.asarray(acc), m=3, manifold=js.manifolds.SO3())
+    tq = jnp.asarray(z["times"])
+    for j, key in enumerate(["velocities", "accelerations", "derivatives_3"], start=1):
+        np.testing.assert_allclose(z[key], s.velocity_derivative(tq, j - 1), rtol=1e-12,
+                                   atol=1e-12)
+    np.testing.assert_allclose(z["accelerations"][::4], acc, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(z["derivatives_3"][::4], 0.0, rtol=0, atol=1e-10)  # k < 3
+    again = tmp_path / "again.npz"
+    assert main(["sample", str(out), "--num", "3", "--out", str(again)]) == 0
+
+
 def test_sample_long_run_reports_progress_and_plot(tmp_path, capsys, monkeypatch):
     from jaxspline import cli
 

@@ -279,9 +279,13 @@ def test_validate_under_jit_and_vmap():
     err, _ = checked(jnp.array([0.0, 2.0, 1.0]), jnp.zeros((3, 2)))
     assert "strictly increasing (knot 2)" in err.get()
     pts = jnp.zeros((2, 3, 2)).at[1, 1, 0].set(jnp.nan)
-    err, _ = checkify.checkify(jax.vmap(f, in_axes=(None, 0)))(jnp.array([0.0, 1.0, 2.0]), pts)
-    msg = err.get()
-    assert "`points` must be finite (knot 1)" in msg and "1" in msg
+    times = jnp.array([0.0, 1.0, 2.0])
+    err, _ = jax.vmap(checkify.checkify(f), in_axes=(None, 0))(times, pts)
+    msg = err.get()  # vmap of checkify names the batch element
+    assert "at mapped index 1: `points` must be finite (knot 1)" in msg, msg
+    assert "mapped index 0" not in msg
+    err, _ = checkify.checkify(jax.vmap(f, in_axes=(None, 0)))(times, pts)
+    assert err.get().startswith("`points` must be finite (knot 1)"), err.get()
 
 
 @given(
@@ -332,7 +336,7 @@ def test_validate_names_the_batch_element_and_knot_under_jit_and_vmap():
     assert "mapped index 0" not in msg and out.shape == (5, 2, 3)
     # checkify of vmap (batched knots, evaluation inside) also works: the first failure
     err, _ = checkify.checkify(jax.jit(jax.vmap(f)))(times, points, vel)
-    assert "must be" in err.get()
+    assert err.get().startswith("`times` must be strictly increasing (knot 2)"), err.get()
     # a rotation that is not one, on SO3, under jit
     g = lambda p: js.validate(js.interpolate(jnp.array([0.0, 1.0]), p, jnp.zeros((2, 3)),  # noqa: E731
                                              manifold=SO3())).points

@@ -355,7 +355,8 @@ def test_cut_locus_policy_generic_and_deterministic():
         # the path follows the great circle through p and e(p), to within ‖p + q‖.
         ref = jnp.cos(jnp.pi * ws)[:, None] * p + jnp.sin(jnp.pi * ws)[:, None] * e
         np.testing.assert_allclose(path, ref, atol=2e-7)
-        np.testing.assert_array_equal(S2.geodesic(p, q, 0.5), S2.geodesic(p, q, 0.5))
+        # the midpoint against the closed-form great circle (an independent reference)
+        np.testing.assert_allclose(S2.geodesic(p, q, 0.5), ref[4], atol=2e-7)
         np.testing.assert_allclose(jax.jit(S2.geodesic)(p, q, 0.5), path[4], atol=1e-15)
 
 
