@@ -4,7 +4,10 @@ float64 (conftest enables x64) for accuracy claims; float32 tests pass float32 a
 make robustness claims (finite values and gradients, accuracy near thresholds). Tolerances
 are stated at each assertion; the shared ones are:
 
-* ``TIGHT = 1e-12``: float64 identities (round trips, scipy agreement on generic inputs).
+* ``TIGHT = 1e-12``: float64 identities (round trips).
+* ``SCIPY = 3e-14``: float64 agreement with scipy on generic inputs (SO3 Rotation, SO(d)
+  expm/logm), the number README states; SE3 against expm/logm ``SE3_SCIPY = 1e-13`` times
+  max(1, the largest entry) (translations up to ~10).
 * ``F32 = 2e-6``: float32 values of O(1) quantities.
 
 Edge inputs are evaluated in batches under one ``jit(vmap(...))`` each, to keep the number
@@ -37,6 +40,8 @@ from jaxspline.manifolds._so3 import (
 from jaxspline.manifolds._son import log_orthogonal, skew_pairs
 
 TIGHT = 1e-12
+SCIPY = 3e-14  # float64 agreement with scipy on generic inputs (README, Numerical guarantees)
+SE3_SCIPY = 1e-13  # SE3 vs expm/logm, times max(1, largest entry) (measured: 5e-14 absolute)
 F32 = 2e-6
 
 MANIFOLDS = [
@@ -353,15 +358,15 @@ def test_so3_exp_log_against_scipy():
 
     out = {k: np.asarray(v) for k, v in run(w, qs, rs).items()}
     r = out["r"]
-    assert np.abs(r - Rotation.from_rotvec(w).as_matrix()).max() < TIGHT
+    assert np.abs(r - Rotation.from_rotvec(w).as_matrix()).max() < SCIPY
     assert np.abs(out["rq"] - r).max() < TIGHT
     logs, want = out["logs"], Rotation.from_matrix(r).as_rotvec()
     assert (np.linalg.norm(logs, axis=1) <= np.pi + 1e-15).all()
     away = np.linalg.norm(want, axis=1) < np.pi - 1e-6  # at π, ±ω: compare modulo the sign
-    assert np.abs(logs[away] - want[away]).max() < TIGHT
+    assert np.abs(logs[away] - want[away]).max() < SCIPY
     assert np.abs(np.abs(logs[~away]) - np.abs(want[~away])).max() < 1e-9
     assert np.abs(out["exp_logs"] - r).max() < TIGHT
-    assert np.abs(out["q2m"] - rs).max() < TIGHT
+    assert np.abs(out["q2m"] - rs).max() < SCIPY
     back = out["m2q"]
     assert (back[:, 0] >= 0).all() and np.abs(np.abs((back * qs).sum(1)) - 1).max() < TIGHT
     np.testing.assert_allclose(out["mult"], rs[:32] @ rs[32:], atol=TIGHT)
@@ -577,10 +582,14 @@ def test_se3_against_scipy():
 
     g, logs, hats, log_hats, inv, proj = (np.asarray(x) for x in run(xi, a))
     for i in range(32):
-        np.testing.assert_allclose(g[i], sl.expm(hats[i]), atol=1e-12)
+        ref = sl.expm(hats[i])  # translations up to ~10: relative to the largest entry
+        np.testing.assert_allclose(g[i], ref, atol=SE3_SCIPY * max(1.0, np.abs(ref).max()),
+                                   rtol=0)
         if np.linalg.norm(xi[i, :3]) < np.pi:
             np.testing.assert_allclose(logs[i], xi[i], atol=1e-12)
-        np.testing.assert_allclose(log_hats[i], sl.logm(g[i]).real, atol=1e-11)
+        ref = sl.logm(g[i]).real
+        np.testing.assert_allclose(log_hats[i], ref,
+                                   atol=SE3_SCIPY * max(1.0, np.abs(ref).max()), rtol=0)
     np.testing.assert_allclose(inv, np.linalg.inv(g), atol=1e-12)
     # project (spatial): the se(3) part of a p⁻¹
     b = a @ np.linalg.inv(g[2])
@@ -648,8 +657,8 @@ def _logm_cases(d, delta, rng, n=6):
 
 
 LOGM_TOL = {  # (float64, float32) max-entry error vs scipy.linalg.logm
-    None: (1e-12, 2e-5),  # generic rotations with angles in (−π + 0.05, π − 0.05)
-    1e-3: (2e-11, 3e-4),  # one angle π − 1e-3 (errors ~ eps/(π − θ))
+    None: (3e-14, 4e-6),  # generic rotations with angles in (−π + 0.05, π − 0.05)
+    1e-3: (3e-12, 1e-4),  # one angle π − 1e-3 (errors ~ eps/(π − θ))
 }
 
 
@@ -679,7 +688,8 @@ def test_son_exp_against_scipy_expm():
         xi[0] = 0.0
         got, hats = jax.jit(lambda x, so=so: (jax.vmap(so.group_exp)(x), jax.vmap(so.hat)(x)))(xi)
         for i in range(6):
-            np.testing.assert_allclose(got[i], sl.expm(np.asarray(hats[i])), atol=1e-12)
+            np.testing.assert_allclose(got[i], sl.expm(np.asarray(hats[i])), atol=SCIPY,
+                                       rtol=0)
 
 
 def test_log_orthogonal_at_pi_is_finite_deterministic_and_flagged():
