@@ -444,7 +444,11 @@ def test_so3_second_derivatives_near_identity_float32():
     got = second(jnp.asarray(scales[:, None] * om, jnp.float32))
     want = second(jnp.asarray(scales[:, None] * om))
     assert got.dtype == jnp.float32
-    np.testing.assert_allclose(np.asarray(got, np.float64), want, atol=1e-6)
+    # relative to each scale's size (9e-9 at 1e-4, 9e-7 at 1e-3): 4 float32 eps of the
+    # largest entry (measured ≤ 1.1 eps), and exactly 0 at ω = 0
+    err = np.abs(np.asarray(got, np.float64) - np.asarray(want)).max(axis=(1, 2))
+    size = np.abs(np.asarray(want)).max(axis=(1, 2))
+    assert np.all(err <= 4 * np.finfo(np.float32).eps * size), err / np.maximum(size, 1e-300)
     # and the exact value Ω² exp(Ω) for the float64 reference
     for w, h in zip(scales[:, None] * om, want, strict=True):
         r = sl.expm(np.asarray(hat3(w)))
