@@ -28,7 +28,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import MANIFOLDS, knot_times
+from helpers import MANIFOLDS, random_frames
 
 import jaxspline as js
 from jaxspline.manifolds import SO3, Euclidean, Product
@@ -41,21 +41,6 @@ jax.config.update("jax_enable_x64", True)
 # k = 2 and 3 with per-knot orders 0..k; m up to 5 (one compiled program per case).
 CASES = [("SO3", 2, 3), ("SO3", 3, 5), ("SO3_quat", 3, 4), ("SO3_body", 3, 4), ("SE3", 3, 4),
          ("SE3_body", 2, 3), ("SO3xR3", 3, 3)]
-
-
-def _frames(man, seed, n, k):
-    """Knot times, points and k derivative arrays (standard normal tangent coordinates)."""
-    rng = np.random.default_rng(seed)
-    times = jnp.asarray(knot_times(rng, n, 0.5, 1.5))
-    points = man.random_point(jax.random.key(seed), (n,))
-
-    def normal(shape):
-        return jnp.asarray(rng.normal(size=(n, *shape)))
-
-    shape = man.tangent_shape
-    derivs = tuple(tuple(normal(s) for s in shape) if isinstance(man, Product) else normal(shape)
-                   for _ in range(k))
-    return times, points, derivs
 
 
 def _leaves(x):
@@ -82,7 +67,7 @@ def _velocity_jet(s, t, m):
 def test_prescribed_derivatives_met_at_every_knot(name, k, m):
     man = MANIFOLDS[name]
     n = 5
-    times, points, derivs = _frames(man, 7 * k + m, n, k)
+    times, points, derivs = random_frames(man, 7 * k + m, n, k)
     orders = np.array([k, 1, k - 1, 0, k])  # Remark 3.3: orders vary from knot to knot
     s = js.interpolate(times, points, *derivs, m=m, manifold=man, orders=orders)
 
@@ -143,7 +128,7 @@ def _nested_velocity(s, t, m):
 def test_against_nested_forward_mode(name):
     man = MANIFOLDS[name]
     k, m = 3, 3
-    times, points, derivs = _frames(man, 3, 4, k)
+    times, points, derivs = random_frames(man, 3, 4, k)
     s = js.interpolate(times, points, *derivs, m=m, manifold=man)
     for i, t in enumerate(np.asarray(times)):
         ref = _nested_velocity(s, jnp.asarray(t), m)
@@ -180,7 +165,7 @@ def test_magnus_coefficients_closed_forms(convention):
 def test_low_orders_keep_their_components():
     """A 1-frame is the geodesic for every m, and a 2-frame with m = 2 is E(tξ + t²ξ'/2) p."""
     man = SO3()
-    times, points, derivs = _frames(man, 11, 3, 2)
+    times, points, derivs = random_frames(man, 11, 3, 2)
     t = jnp.linspace(times[0], times[-1], 9)
     one = [js.interpolate(times, points, derivs[0], m=m, manifold=man).components(t)
            for m in (1, 2, 4)]
@@ -228,7 +213,7 @@ def test_edge_inputs_finite(dtype):
 def test_product_factors_take_their_own_derivatives():
     """On SO3 × R^3 the R^3 factor's k-frame data are ordinary derivatives of the position."""
     man = Product(SO3(), Euclidean(3))
-    times, points, derivs = _frames(man, 2, 4, 3)
+    times, points, derivs = random_frames(man, 2, 4, 3)
     s = js.interpolate(times, points, *derivs, m=3, manifold=man)
     for j in (1, 2, 3):
         got = s.derivative(times, j)[1]

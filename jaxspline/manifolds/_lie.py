@@ -189,19 +189,12 @@ class MatrixLieGroup(Manifold):
         a, b = self.hat(x), self.hat(y)
         return self.vee(matmul(a, b) - matmul(b, a))
 
-    def bracket_columns(self, x, y):
-        """:meth:`bracket` on tuples of tangent columns (the batched layout)."""
-        out = jax.vmap(self.bracket)(*(
-            jnp.stack([jnp.ravel(c) for c in jnp.broadcast_arrays(*z)], axis=-1) for z in (x, y)
-        ))
-        shape = jnp.broadcast_shapes(*(jnp.shape(c) for c in (*x, *y)))
-        return tuple(out[:, i].reshape(shape) for i in range(out.shape[-1]))
-
     def magnus_coefficients(self, derivatives):
         """[a_1, ..., a_K] with A(t) = Σ_n a_n t^n the algebra curve of :meth:`component`.
 
-        ``derivatives`` = (ξ, ξ', ..., ξ^(K−1)) as arrays (one point) or tuples of columns;
-        the recurrence of the module docstring, with static loops (O(K³) brackets)."""
+        ``derivatives`` = (ξ, ξ', ..., ξ^(K−1)) as arrays (one point) or tuples of columns
+        (groups with column-native components: SO3, SE3 define ``bracket_columns``); the
+        recurrence of the module docstring, with static loops (O(K³) brackets)."""
         columns = isinstance(derivatives[0], tuple)
         br = self.bracket_columns if columns else self.bracket
         tmap = jax.tree.map
@@ -209,18 +202,21 @@ class MatrixLieGroup(Manifold):
         w = [tmap(lambda x, q=q: x / math.factorial(q), d) for q, d in enumerate(derivatives)]
         sign = 1.0 if self._spatial else -1.0  # B_1 = −1/2; body: ad_{−A} flips it
         a = []  # a[i] = a_{i+1}
-        T = [[w[n] for n in range(K)]]  # T[j][n]: the t^n coefficient of ad_A^j ξ
+        # T[j][n]: the t^n coefficient of ad_A^j ξ; None where it is zero by construction:
+        # [a_1, T_0[0]] = [ξ, ξ] = 0, and every term built on a zero.
+        T = [[w[n] for n in range(K)]]
         for n in range(K):
             for j in range(1, n + 1):
                 if len(T) == j:
                     T.append([None] * K)
                 terms = [br(a[i - 1], T[j - 1][n - i]) for i in range(1, n + 1)
-                         if T[j - 1][n - i] is not None]
-                T[j][n] = functools.reduce(lambda x, y: tmap(jnp.add, x, y), terms)
+                         if T[j - 1][n - i] is not None and not (j == 1 and i == 1 and n == 1)]
+                if terms:
+                    T[j][n] = functools.reduce(lambda x, y: tmap(jnp.add, x, y), terms)
             total = w[n]
             for j in range(1, n + 1):
                 c = _BERNOULLI[j] / math.factorial(j) * (sign if j == 1 else 1.0)
-                if c:
+                if c and T[j][n] is not None:
                     total = tmap(lambda x, y, c=c: x + c * y, total, T[j][n])
             a.append(tmap(lambda x, n=n: x / (n + 1), total))
         return a
