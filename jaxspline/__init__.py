@@ -7,6 +7,7 @@ generation on Riemannian manifolds", J. Comput. Appl. Math. 194 (2006) 177–191
 from importlib.metadata import PackageNotFoundError as _PackageNotFoundError
 from importlib.metadata import version as _version
 
+from ._estimate import estimate_derivatives as estimate_derivatives
 from ._fast import evaluate_chunked as evaluate_chunked
 from ._fast import sample_uniform as sample_uniform
 from ._fast import uniform_times as uniform_times
@@ -61,6 +62,7 @@ __all__ = [
     "arc_length",
     "batch_mesh",
     "energy",
+    "estimate_derivatives",
     "evaluate_chunked",
     "get_objective",
     "interpolate",

@@ -337,6 +337,9 @@ class Frames:
     points: object
     derivatives: tuple
     m: int | None = None
+    #: The position's recorded time derivative ẋ, (n, 3), from a pose file that has it (EuRoC's
+    #: ``v_RS_R_*``), for :func:`jaxspline.io.complete_derivatives`; else None.
+    linear_velocities: np.ndarray | None = None
 
     @property
     def k(self) -> int:
@@ -666,7 +669,8 @@ def _read_npz(path, manifold_override, require_velocities=True):
 
 
 def read_frames(
-    path, *, manifold: str | None = None, tol: float = DEFAULT_TOL, require_velocities: bool = True
+    path, *, manifold: str | None = None, tol: float = DEFAULT_TOL, require_velocities: bool = True,
+    format: str | None = None,
 ) -> Frames:
     """Read and check the frames in ``path`` (JSON, CSV or NPZ, by extension).
 
@@ -678,6 +682,7 @@ def read_frames(
         within it are projected exactly onto the manifold and its tangent spaces.
       require_velocities: False also accepts points-only files (e.g. the output of
         ``jaxspline sample`` without ``--derivatives``).
+      format: ``"json"``, ``"csv"`` or ``"npz"`` (default: by extension).
 
     Raises:
       FrameFileError: unreadable file, missing keys or columns, fewer than 2 frames,
@@ -685,7 +690,7 @@ def read_frames(
         velocity that is not tangent, derivative orders the manifold does not take.
     """
     path = str(path)
-    fmt = _format_of(path)
+    fmt = _format_of(path) if format is None else format
     reader = {"json": _read_json, "csv": _read_csv, "npz": _read_npz}[fmt]
     man, t, pts, derivs, m, lines = reader(path, manifold, require_velocities)
 
@@ -785,7 +790,8 @@ def _fmt(x: float) -> str:
 
 
 def write_frames(
-    path, manifold: Manifold, times, points, derivatives=(), *, m=None, comment: str | None = None
+    path, manifold: Manifold, times, points, derivatives=(), *, m=None, comment: str | None = None,
+    format: str | None = None,
 ) -> None:
     """Write frames (or samples) in the schema of ``path``'s extension, atomically.
 
@@ -793,7 +799,7 @@ def write_frames(
     on products) or already-flat ``(n, P)`` arrays. Products are stored flat in NPZ files;
     other manifolds keep their point shape.
     """
-    fmt = check_output_path(path)
+    fmt = check_output_path(path) if format is None else format
     t = np.asarray(times, dtype=np.float64).reshape(-1)
     pts = flatten(points)
     ders = [flatten(d) for d in derivatives]

@@ -7,9 +7,12 @@ Sub-commands::
         a summary of boundary-condition and on-manifold errors against stated tolerances.
         Exit status 1 if an error exceeds its tolerance.
 
-    jaxspline sample FRAMES --num N [--m M] [--derivatives K] --out OUT [--plot FILE.png]
+    jaxspline sample FRAMES (--num N | --at TIMES) [--m M] [--derivatives K] --out OUT
+                     [--plot FILE.png]
         Sample the spline through the frames in FRAMES at N uniformly spaced times in
-        [t_0, t_{n-1}] and write the times, points and (K >= 1) derivatives to OUT.
+        [t_0, t_{n-1}], or at the timestamps of TIMES (another trajectory file, a file of
+        times or a comma-separated list), and write the times, points and (K >= 1) derivatives
+        to OUT.
 
     jaxspline tune FRAMES [--objective acceleration] [--free velocities,times] [--steps S]
                    --out OUT [--plot FILE.png]
@@ -18,8 +21,11 @@ Sub-commands::
 
 FRAMES is a JSON, CSV or NPZ file of times, points and velocities (and higher derivatives in
 R^d and on Lie groups, where they are the velocity's time derivatives) that names its
-manifold; OUT is CSV, NPZ or JSON in the same schema (see
-:mod:`jaxspline._io`), so every output is a valid FRAMES input. Bad input gives one line,
+manifold (see :mod:`jaxspline._io`), or a trajectory file as robotics tools write it: TUM,
+EuRoC ground truth or KITTI poses (see :mod:`jaxspline.io`). Where the file has no
+derivatives they are estimated from the points (``--derivatives-from``; the command says which
+it used). OUT is written in the input's format where its extension allows (``--out-format``
+overrides), so every output is a valid FRAMES input. Bad input gives one line,
 ``jaxspline: error: FILE: row R: problem``, and exit status 2; outputs are written atomically.
 Computations run in float64 (the command enables ``jax_enable_x64``).
 """
@@ -36,12 +42,17 @@ __all__ = ["main"]
 CHUNK = 1 << 16
 
 _EPILOG = """\
-FRAMES schemas (rows are frames; points and tangents flat, row-major):
-  JSON  {"manifold": "so3", "times": [...], "points": [...], "velocities": [...]}
-        optional "accelerations", "derivatives_3", ..., "m", "convention"
-  CSV   header t,p0,...,v0,...[,a0,...,d3_0,...]; '# manifold: sphere2' comment line
-  NPZ   arrays times, points, velocities[, accelerations, ...] and a string 'manifold'
-manifolds: r<d> (or euclidean), so3, so3-quat, so<d>, se3, sphere<d>, products like so3xr3
+formats (detected by extension and content; --format / --out-format override):
+  tum    TUM: 'timestamp tx ty tz qx qy qz qw' per line (.txt, .tum; '#' comments)
+  euroc  EuRoC ground-truth CSV: #timestamp [ns], p_RS_R_[xyz], q_RS_[wxyz][, v_RS_R_[xyz]]
+  kitti  KITTI: 12 numbers per line, a row-major 3x4 pose (.txt; --times FILE or --rate HZ)
+  json   {"manifold": "so3", "times": [...], "points": [...], "velocities": [...]}
+         optional "accelerations", "derivatives_3", ..., "m", "convention"
+  csv    header t,p0,...,v0,...[,a0,...,d3_0,...]; '# manifold: sphere2' comment line
+  npz    arrays times, points, velocities[, accelerations, ...] and a string 'manifold'
+  (frames files store points and tangents flat, row-major, one frame per row)
+manifolds: r<d> (or euclidean), so3, so3-quat, so<d>, se3, sphere<d>, products like so3xr3;
+  poses (TUM, EuRoC, KITTI) become so3xr3 (default), so3-quatxr3 or se3 (--manifold)
 """
 
 
@@ -50,6 +61,8 @@ class _UsageError(Exception):
 
 
 def _parser() -> argparse.ArgumentParser:
+    from .io import DERIVATIVE_SOURCES, TRAJECTORY_FORMATS
+
     parser = argparse.ArgumentParser(
         prog="jaxspline",
         description="Two-step splines on R^d, Lie groups and spheres "
@@ -64,8 +77,28 @@ def _parser() -> argparse.ArgumentParser:
     demo.add_argument("--no-plots", action="store_true", help="skip the figures (no matplotlib)")
 
     def frames_args(p):
-        p.add_argument("frames", metavar="FRAMES", help="input frames (.json, .csv or .npz)")
-        p.add_argument("--out", required=True, metavar="OUT", help="output (.csv, .npz or .json)")
+        p.add_argument("frames", metavar="FRAMES",
+                       help="input frames or trajectory (TUM, EuRoC, KITTI, .json, .csv, .npz)")
+        p.add_argument("--out", required=True, metavar="OUT",
+                       help="output (.txt/.tum, .csv, .json or .npz)")
+        p.add_argument("--format", default=None, choices=TRAJECTORY_FORMATS,
+                       help="format of FRAMES (default: detected)")
+        p.add_argument("--out-format", default=None, choices=TRAJECTORY_FORMATS,
+                       help="format of OUT (default: the input's where OUT's extension allows, "
+                       "else by extension)")
+        p.add_argument("--times", default=None, metavar="FILE",
+                       help="KITTI: timestamps, one per line (as KITTI's times.txt)")
+        p.add_argument("--rate", type=float, default=None, metavar="HZ",
+                       help="KITTI: timestamps i / HZ")
+        p.add_argument(
+            "--derivatives-from",
+            default=None,
+            choices=DERIVATIVE_SOURCES,
+            help="where the frames' derivatives come from: the file, central differences of "
+            "the points, or a minimum-energy choice (default: the file if it has them, else "
+            "central; estimates are velocities and accelerations where the manifold takes "
+            "2-frames)",
+        )
         p.add_argument(
             "--m",
             type=int,
@@ -79,7 +112,8 @@ def _parser() -> argparse.ArgumentParser:
             "--tol",
             type=float,
             default=None,
-            help="tolerance for points on the manifold (default 1e-6)",
+            help="tolerance for points on the manifold (default 1e-6; rotations in pose "
+            "files 1e-4)",
         )
         p.add_argument("--plot", default=None, metavar="FILE.png", help="also draw the result")
 
@@ -90,12 +124,25 @@ def _parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     frames_args(sample)
-    sample.add_argument(
+    when = sample.add_mutually_exclusive_group(required=True)
+    when.add_argument(
         "--num",
         type=int,
-        required=True,
         metavar="N",
         help="number of uniformly spaced samples in [t_0, t_{n-1}] (>= 2)",
+    )
+    when.add_argument(
+        "--at",
+        metavar="TIMES",
+        help="sample at these timestamps: a trajectory or frames file (its times), a file of "
+        "times (one per line) or a comma-separated list",
+    )
+    sample.add_argument(
+        "--extrapolate",
+        default="error",
+        choices=("error", "extend", "clamp"),
+        help="timestamps outside [t_0, t_{n-1}]: an error (default), the end components "
+        "continued, or the end points held",
     )
     sample.add_argument(
         "--derivatives",
@@ -177,17 +224,42 @@ def main(argv=None) -> int:
 
 
 def _read(args):
-    from ._io import DEFAULT_TOL, check_output_path, read_frames
+    """The frames of FRAMES, with derivatives (the file's or estimated; says which)."""
+    from ._io import FrameFileError
+    from .io import (
+        POSE_FORMATS,
+        _is_pose_manifold,
+        complete_derivatives,
+        output_format,
+        read_trajectory,
+    )
 
     if args.m is not None and args.m < 1:
         raise _UsageError(f"--m must be an integer >= 1; got {args.m}")
     if args.tol is not None and not args.tol > 0:
         raise _UsageError(f"--tol must be > 0; got {args.tol}")
-    check_output_path(args.out)
+    in_format = args.format
+    if in_format is None:
+        from .io import detect_format
+
+        in_format = detect_format(args.frames)
+    args.out_format = output_format(args.out, args.out_format, like=in_format)
+    import os
+
+    directory = os.path.dirname(os.path.abspath(args.out))
+    if not os.path.isdir(directory):
+        raise FrameFileError(args.out, f"cannot write: directory {directory} does not exist")
     if args.plot is not None:
         _check_plot_path(args.plot)
-    tol = DEFAULT_TOL if args.tol is None else args.tol
-    return read_frames(args.frames, manifold=args.manifold, tol=tol)
+    frames = read_trajectory(args.frames, in_format, manifold=args.manifold, times=args.times,
+                             rate=args.rate, tol=args.tol)
+    if args.out_format in POSE_FORMATS and not _is_pose_manifold(frames.manifold):
+        raise FrameFileError(args.out, f"{args.out_format.upper()} files hold poses (se3, "
+                             f"so3xr3, so3-quatxr3); the spline is on {frames.name}")
+    completed, text = complete_derivatives(frames, args.derivatives_from, m=args.m)
+    if completed is not frames:  # estimated (in part): say how
+        _progress(text)
+    return completed
 
 
 def _check_plot_path(path):
@@ -205,7 +277,7 @@ def _check_plot_path(path):
         raise FrameFileError(path, f"cannot write: directory {directory} does not exist")
 
 
-def _spline(frames, m):
+def _spline(frames, m, extrapolate="extend"):
     import jax.numpy as jnp
 
     from ._io import FrameFileError
@@ -225,6 +297,7 @@ def _spline(frames, m):
             *(to_jnp(d) for d in frames.derivatives),
             m=m,
             manifold=frames.manifold,
+            extrapolate=extrapolate,
         )
     except ValueError as err:
         raise FrameFileError(frames.path, str(err)) from None
@@ -303,34 +376,50 @@ def sample_spline(spline, times, order: int = 0, progress: bool = True):
 
 
 def _sample(args) -> int:
-    from ._io import write_frames
+    import numpy as np
 
-    if args.num < 2:
+    from .io import read_times, write_trajectory
+
+    if args.num is not None and args.num < 2:
         raise _UsageError(f"--num must be >= 2; got {args.num}")
     if args.derivatives < 0:
         raise _UsageError(f"--derivatives must be >= 0; got {args.derivatives}")
+    ts = read_times(args.at) if args.at is not None else None
     frames = _read(args)
     if args.derivatives > max(2, frames.manifold.max_order):
         raise _UsageError(
             f"--derivatives: at most 2 on {frames.name} (the velocity and the covariant "
             f"acceleration); got {args.derivatives}"
         )
-    spline = _spline(frames, args.m)
-    ts = _sample_times(spline, args.num)
+    mode = "extend" if args.extrapolate == "error" else args.extrapolate
+    spline = _spline(frames, args.m, mode)
+    if ts is None:
+        ts = _sample_times(spline, args.num)
+    elif args.extrapolate == "error":
+        t0, t1 = frames.times[0], frames.times[-1]
+        outside = np.flatnonzero((ts < t0) | (ts > t1))
+        if outside.size:
+            i = int(outside[0])
+            raise _UsageError(
+                f"--at: time {float(ts[i])!r} is outside the knots [{float(t0)!r}, "
+                f"{float(t1)!r}] ({outside.size} of {ts.size} times; --extrapolate extend or "
+                "clamp to allow)")
     points, derivs = sample_spline(spline, ts, args.derivatives)
-    write_frames(
+    fmt = write_trajectory(
         args.out,
-        frames.manifold,
         ts,
         points,
+        frames.manifold,
         derivs,
-        comment=f"jaxspline sample: {args.num} samples of {frames.path}, m = {spline.m}",
+        format=args.out_format,
+        comment=f"jaxspline sample: {ts.size} samples of {frames.path}, m = {spline.m}",
     )
     if args.plot:
         from ._demo import plot_spline
 
         plot_spline(args.plot, [("spline", spline)], frames=frames)
-    print(f"wrote {args.num} samples to {args.out}" + (f" and {args.plot}" if args.plot else ""))
+    print(f"wrote {ts.size} samples to {args.out} ({fmt})"
+          + (f" and {args.plot}" if args.plot else ""))
     return 0
 
 
@@ -348,7 +437,7 @@ _STATUS = {
 def _tune(args) -> int:
     import numpy as np
 
-    from ._io import write_frames
+    from .io import write_trajectory
 
     try:
         from ._objectives import OBJECTIVES
@@ -397,12 +486,13 @@ def _tune(args) -> int:
         progress=False,
     )
     loss = np.asarray(history.loss)
-    write_frames(
+    write_trajectory(
         args.out,
-        frames.manifold,
         np.asarray(tuned.times),
         tuned.points,
+        frames.manifold,
         tuned.derivatives,
+        format=args.out_format,
         m=spline.m,
         comment=f"jaxspline tune: {args.objective} over {','.join(free)} of {frames.path}",
     )

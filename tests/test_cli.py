@@ -329,12 +329,6 @@ BAD_INPUTS = {
         None,
         r"header: missing column 'p2'",
     ),
-    "missing velocity column": (
-        "f.csv",
-        "# manifold: r2\nt,p0,p1\n0,0,0\n1,1,1\n",
-        None,
-        r"missing column 'v0'",
-    ),
     "unknown column": (
         "f.csv",
         "# manifold: r1\nt,p0,v0,w\n0,0,0,0\n1,1,1,1\n",
@@ -406,9 +400,9 @@ BAD_INPUTS = {
     ),
     "json missing key": (
         "f.json",
-        '{"manifold": "r2", "times": [0, 1], "points": [[0, 0], [1, 1]]}',
+        '{"manifold": "r2", "times": [0, 1], "velocities": [[0, 0], [1, 1]]}',
         None,
-        r"missing key 'velocities'",
+        r"missing key 'points'",
     ),
     "json point off so3": (
         "f.json",
@@ -451,15 +445,15 @@ BAD_INPUTS = {
         r"line 1: not valid JSON",
     ),
     "garbage npz": ("f.npz", "not a zip archive", None, r"not an NPZ file"),
-    "unknown format": ("f.txt", "t,p0\n", None, r"unsupported file type '.txt'"),
+    "unknown format": ("f.txt", "t,p0\n", None, r"cannot tell the format"),
 }
 
 
 def _npz_cases(tmp_path):
     cases = {}
     p = tmp_path / "missing.npz"
-    np.savez(p, manifold=np.array("r2"), times=np.arange(2.0), points=np.zeros((2, 2)))
-    cases["npz missing array"] = (p, None, r"missing array 'velocities'")
+    np.savez(p, manifold=np.array("r2"), times=np.arange(2.0), velocities=np.zeros((2, 2)))
+    cases["npz missing array"] = (p, None, r"missing array 'points'")
     p = tmp_path / "unsorted.npz"
     np.savez(
         p,
@@ -566,7 +560,7 @@ def test_bad_outputs_and_tune_options(tmp_path, capsys):
     cases = [
         (
             ["sample", str(src), "--num", "3", "--out", str(tmp_path / "o.txt")],
-            r"o.txt: unsupported file type",
+            r"o.txt: TUM files hold poses",
         ),
         (
             ["sample", str(src), "--num", "3", "--out", str(tmp_path / "no" / "o.csv")],
@@ -697,3 +691,20 @@ def test_missing_matplotlib_is_a_clear_error_before_any_output(tmp_path, capsys,
     assert main(["demo", "--out", str(tmp_path / "figs")]) == 2
     assert "--no-plots" in capsys.readouterr().err
     assert sorted(os.listdir(tmp_path)) == ["f.csv"]
+
+
+def test_frames_without_velocities_are_estimated(tmp_path, capsys):
+    """A frames file without derivatives is sampled through estimated ones (jaxspline.io:
+    central differences by default), and the command says so."""
+    src = tmp_path / "f.csv"
+    src.write_text("# manifold: r2\nt,p0,p1\n0,0,0\n1,1,1\n2,4,2\n")
+    out = tmp_path / "o.csv"
+    assert main(["sample", str(src), "--num", "5", "--derivatives", "1", "--out", str(out)]) == 0
+    assert "velocities and accelerations estimated from the points (central differences)" in \
+        capsys.readouterr().err
+    rows = np.loadtxt(out, delimiter=",", comments="#", skiprows=3)
+    np.testing.assert_allclose(rows[::2, 1:3], [[0, 0], [1, 1], [4, 2]], atol=1e-12)
+    np.testing.assert_allclose(rows[2, 3:5], [2.0, 1.0], atol=1e-12)  # x = t², y = t
+    assert main(["sample", str(src), "--num", "3", "--derivatives-from", "file",
+                 "--out", str(out)]) == 2
+    assert "has no derivatives" in capsys.readouterr().err

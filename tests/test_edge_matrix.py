@@ -369,8 +369,14 @@ def _record(name, dtype, check, ratio, names, mask=None):
     return worst
 
 
-@pytest.mark.parametrize("dtype", ["float64", "float32"])
-@pytest.mark.parametrize("name", list(MANIFOLDS))
+#: Both dtypes of a manifold run in one xdist worker (``--dist loadgroup``): the float32 cell
+#: also needs the float64 report (of its float32 data), the same compiled program as the float64
+#: cell's, which the worker's jit cache then compiles once.
+CELLS = [pytest.param(name, dtype, marks=pytest.mark.xdist_group(f"edge-{name}"))
+         for name in MANIFOLDS for dtype in ("float64", "float32")]
+
+
+@pytest.mark.parametrize(("name", "dtype"), CELLS)
 def test_edge_matrix(name, dtype):
     names, data, out, ref = run(name, dtype)
     n = len(names)
