@@ -20,6 +20,8 @@ from ._objectives import peak_acceleration as peak_acceleration
 from ._objectives import peak_speed as peak_speed
 from ._objectives import speed_limit_penalty as speed_limit_penalty
 from ._objectives import total_time as total_time
+from ._retime import RetimeInfo as RetimeInfo
+from ._retime import retime as retime
 from ._sharding import batch_mesh as batch_mesh
 from ._sharding import shard_batch as shard_batch
 from ._sharding import shard_evaluate as shard_evaluate
@@ -54,6 +56,7 @@ __all__ = [
     "Manifold",
     "OBJECTIVES",
     "Product",
+    "RetimeInfo",
     "Smoothing",
     "Sphere",
     "Spline",
@@ -68,6 +71,7 @@ __all__ = [
     "interpolate",
     "learnable_smoothing",
     "peak_acceleration",
+    "retime",
     "peak_speed",
     "sample_uniform",
     "shard_batch",

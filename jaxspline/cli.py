@@ -14,6 +14,11 @@ Sub-commands::
         times or a comma-separated list), and write the times, points and (K >= 1) derivatives
         to OUT.
 
+    jaxspline retime FRAMES [--max-speed V[,V2]] [--max-acceleration A[,A2]] --out OUT
+        Retime the spline through FRAMES to the shortest total time this search finds within
+        the limits (per channel: angular, linear on SE3 and SO3 x R^3; see js.retime) and
+        write the retimed frames (new knot times and derivatives, same points) to OUT.
+
     jaxspline tune FRAMES [--objective acceleration] [--free velocities,times] [--steps S]
                    --out OUT [--plot FILE.png]
         Tune the interior velocities and/or knot times to minimise an objective (the points
@@ -154,6 +159,19 @@ def _parser() -> argparse.ArgumentParser:
         "velocity and the covariant acceleration)",
     )
 
+    retime = sub.add_parser(
+        "retime",
+        help="retime FRAMES to speed and acceleration limits",
+        epilog=_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    frames_args(retime)
+    retime.add_argument("--max-speed", default=None, metavar="V[,V2]",
+                        help="speed limit, or one per channel (angular,linear on se3 and "
+                        "so3xr3); '-' for none in a channel")
+    retime.add_argument("--max-acceleration", default=None, metavar="A[,A2]",
+                        help="acceleration limit, or one per channel")
+
     tune = sub.add_parser(
         "tune",
         help="tune velocities and knot times of FRAMES",
@@ -211,6 +229,8 @@ def main(argv=None) -> int:
             return run_demo(args.out, plots=not args.no_plots)
         if args.command == "sample":
             return _sample(args)
+        if args.command == "retime":
+            return _retime(args)
         return _tune(args)
     except FrameFileError as err:
         return _error(str(err))
@@ -419,6 +439,60 @@ def _sample(args) -> int:
 
         plot_spline(args.plot, [("spline", spline)], frames=frames)
     print(f"wrote {ts.size} samples to {args.out} ({fmt})"
+          + (f" and {args.plot}" if args.plot else ""))
+    return 0
+
+
+# --- retime ------------------------------------------------------------------------------------
+
+
+def _limit(text, flag):
+    if text is None:
+        return None
+    parts = [x.strip() for x in text.split(",")]
+    try:
+        values = [None if x in ("-", "") else float(x) for x in parts]
+    except ValueError:
+        raise _UsageError(
+            f"{flag} must be a number or comma-separated numbers; got {text!r}") from None
+    if any(v is not None and not v > 0 for v in values):
+        raise _UsageError(f"{flag} must be > 0; got {text!r}")
+    return values[0] if len(values) == 1 else tuple(values)
+
+
+def _retime(args) -> int:
+    from ._retime import retime
+    from .io import write_trajectory
+
+    vmax = _limit(args.max_speed, "--max-speed")
+    amax = _limit(args.max_acceleration, "--max-acceleration")
+    if vmax is None and amax is None:
+        raise _UsageError("give --max-speed, --max-acceleration or both")
+    frames = _read(args)
+    spline = _spline(frames, args.m)
+    try:
+        fast, info = retime(spline, max_speed=vmax, max_acceleration=amax, info=True)
+    except ValueError as err:
+        raise _UsageError(str(err)) from None
+    write_trajectory(
+        args.out,
+        fast.times,
+        fast.points,
+        frames.manifold,
+        fast.derivatives if args.out_format not in ("tum", "kitti") else (),
+        format=args.out_format,
+        m=spline.m,
+        comment=f"jaxspline retime of {frames.path}",
+    )
+    if args.plot:
+        from ._demo import plot_spline
+
+        plot_spline(args.plot, [("input", spline), ("retimed", fast)], frames=frames)
+    peaks = ", ".join(f"{c} {v:.4g}/{a:.4g}" for c, v, a in
+                      zip(info.channels, info.peak_speed, info.peak_acceleration, strict=True))
+    print(f"total time {info.input_total_time:.6g} -> {info.total_time:.6g} s (uniform scaling "
+          f"{info.uniform_total_time:.6g} s); peak speed/acceleration {peaks}; "
+          f"{'within' if info.within_limits else 'NOT within'} the limits; wrote {args.out}"
           + (f" and {args.plot}" if args.plot else ""))
     return 0
 
