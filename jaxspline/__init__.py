@@ -11,6 +11,8 @@ from ._estimate import estimate_derivatives as estimate_derivatives
 from ._fast import evaluate_chunked as evaluate_chunked
 from ._fast import sample_uniform as sample_uniform
 from ._fast import uniform_times as uniform_times
+from ._fit import FitInfo as FitInfo
+from ._fit import fit as fit
 from ._objectives import OBJECTIVES as OBJECTIVES
 from ._objectives import acceleration_limit_penalty as acceleration_limit_penalty
 from ._objectives import arc_length as arc_length
@@ -53,6 +55,7 @@ __all__ = [
     "SO",
     "SO3",
     "Euclidean",
+    "FitInfo",
     "Manifold",
     "OBJECTIVES",
     "Product",
@@ -67,6 +70,7 @@ __all__ = [
     "energy",
     "estimate_derivatives",
     "evaluate_chunked",
+    "fit",
     "get_objective",
     "interpolate",
     "learnable_smoothing",

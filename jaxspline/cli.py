@@ -14,6 +14,12 @@ Sub-commands::
         times or a comma-separated list), and write the times, points and (K >= 1) derivatives
         to OUT.
 
+    jaxspline fit SAMPLES --knot-spacing DT [--k K] [--smoothness L] [--robust huber|cauchy]
+                  --out OUT
+        Fit a spline with knots every DT to the (noisy) samples in SAMPLES (js.fit) and write
+        the fitted knot frames (frames formats) or the fitted poses at the sample times (TUM,
+        EuRoC, KITTI) to OUT; prints the RMS residual before and after.
+
     jaxspline retime FRAMES [--max-speed V[,V2]] [--max-acceleration A[,A2]] --out OUT
         Retime the spline through FRAMES to the shortest total time this search finds within
         the limits (per channel: angular, linear on SE3 and SO3 x R^3; see js.retime) and
@@ -159,6 +165,23 @@ def _parser() -> argparse.ArgumentParser:
         "velocity and the covariant acceleration)",
     )
 
+    fit = sub.add_parser(
+        "fit",
+        help="fit a smooth spline to noisy samples",
+        epilog=_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    frames_args(fit)
+    fit.add_argument("--knot-spacing", type=float, required=True, metavar="DT",
+                     help="time between knots")
+    fit.add_argument("--k", type=int, default=2,
+                     help="derivative orders per knot (default 2: velocities and accelerations)")
+    fit.add_argument("--smoothness", type=float, default=None, metavar="L",
+                     help="weight of the acceleration energy (default: js.fit's)")
+    fit.add_argument("--robust", default=None, choices=("huber", "cauchy"),
+                     help="a robust loss on the residuals")
+    fit.add_argument("--steps", type=int, default=300, help="L-BFGS steps (default 300)")
+
     retime = sub.add_parser(
         "retime",
         help="retime FRAMES to speed and acceleration limits",
@@ -231,6 +254,8 @@ def main(argv=None) -> int:
             return _sample(args)
         if args.command == "retime":
             return _retime(args)
+        if args.command == "fit":
+            return _fit(args)
         return _tune(args)
     except FrameFileError as err:
         return _error(str(err))
@@ -439,6 +464,74 @@ def _sample(args) -> int:
 
         plot_spline(args.plot, [("spline", spline)], frames=frames)
     print(f"wrote {ts.size} samples to {args.out} ({fmt})"
+          + (f" and {args.plot}" if args.plot else ""))
+    return 0
+
+
+# --- fit ---------------------------------------------------------------------------------------
+
+
+def _channel_text(names, values):
+    parts = []
+    for name, v in zip(names, values, strict=True):
+        parts.append(f"{name} {v * 180 / 3.141592653589793:.4g} deg" if name == "angular"
+                     else f"{name} {v:.4g}")
+    return ", ".join(parts)
+
+
+def _fit(args) -> int:
+    import numpy as np
+
+    from ._fit import fit
+    from ._retime import _factor_name, channel_names
+    from .io import output_format, read_trajectory, write_trajectory
+    from .manifolds import Product
+
+    if not args.knot_spacing > 0:
+        raise _UsageError(f"--knot-spacing must be > 0; got {args.knot_spacing}")
+    if args.k < 1 or args.steps < 0:
+        raise _UsageError("--k must be >= 1 and --steps >= 0")
+    if args.tol is not None and not args.tol > 0:
+        raise _UsageError(f"--tol must be > 0; got {args.tol}")
+    from .io import detect_format
+
+    in_format = args.format or detect_format(args.frames)
+    out_format = output_format(args.out, args.out_format, like=in_format)
+    if args.plot is not None:
+        _check_plot_path(args.plot)
+    frames = read_trajectory(args.frames, in_format, manifold=args.manifold, times=args.times,
+                             rate=args.rate, tol=args.tol)
+    man = frames.manifold
+    if args.k > man.max_order:
+        raise _UsageError(f"--k: {frames.name} takes frames up to order {man.max_order}")
+    span = frames.times[-1] - frames.times[0]
+    if args.knot_spacing > span:
+        raise _UsageError(f"--knot-spacing {args.knot_spacing} is longer than the samples "
+                          f"({span:g})")
+    _progress(f"fit: {frames.times.size} samples, knots every {args.knot_spacing:g}")
+    start = time.perf_counter()
+    try:
+        spline, info = fit(frames.times, frames.points, knot_spacing=args.knot_spacing,
+                           manifold=man, k=args.k, m=args.m, smoothness=args.smoothness,
+                           robust=args.robust, steps=args.steps, info=True)
+    except ValueError as err:
+        raise _UsageError(str(err)) from None
+    if out_format in ("tum", "euroc", "kitti"):
+        points, _ = sample_spline(spline, frames.times, 0)
+        write_trajectory(args.out, frames.times, points, man, (), format=out_format)
+    else:
+        write_trajectory(args.out, np.asarray(spline.times), spline.points, man,
+                         spline.derivatives, format=out_format, m=spline.m,
+                         comment=f"jaxspline fit of {frames.path}")
+    if args.plot:
+        from ._demo import plot_spline
+
+        plot_spline(args.plot, [("fit", spline)], frames=frames)
+    names = channel_names(man) if isinstance(man, Product) else (_factor_name(man),)
+    print(f"fit: RMS residual {_channel_text(names, info.rms_before)} -> "
+          f"{_channel_text(names, info.rms_after)} ({spline.num_knots} knots, "
+          f"{info.num_steps} steps, {'converged' if info.converged else 'not converged'}, "
+          f"{time.perf_counter() - start:.1f} s); wrote {args.out}"
           + (f" and {args.plot}" if args.plot else ""))
     return 0
 
