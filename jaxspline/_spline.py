@@ -201,7 +201,25 @@ class Spline:
         velocity. (On SO(d) ξ' is also the covariant acceleration; higher orders and SE3
         differ from :meth:`covariant_derivative`.)"""
         order = _check_order("velocity_derivative", order, 0)
-        return _jit_velocity_derivative(self, jnp.asarray(t, dtype=self.dtype), order)
+        return _jit_velocity_jet(self, jnp.asarray(t, dtype=self.dtype), order)[-1]
+
+    def velocity_jet(self, t, order: int = 1) -> list:
+        """``[ξ, ξ', ..., ξ^(order)]`` at ``t``: :meth:`velocity_derivative` of every order up
+        to ``order`` from one time jet (one compiled program, cheaper than ``order + 1``
+        separate calls); each ``(*t.shape, *tangent_shape)``. On SO3: the angular velocity,
+        acceleration, jerk, ...
+
+        >>> import jax.numpy as jnp, jaxspline as js
+        >>> so3 = js.SO3()
+        >>> pts = jnp.stack([jnp.eye(3), so3.group_exp(jnp.array([0.0, 0.0, 1.0]))])
+        >>> s = js.interpolate(jnp.array([0.0, 1.0]), pts, jnp.array([[0, 0, 1.0]] * 2),
+        ...                    m=2, manifold=so3)
+        >>> w, dw = s.velocity_jet(jnp.array([0.5]), 1)   # a constant rotation about z
+        >>> [round(float(x), 12) for x in w[0]], round(float(jnp.max(jnp.abs(dw))), 12)
+        ([0.0, 0.0, 1.0], 0.0)
+        """
+        order = _check_order("velocity_jet", order, 0)
+        return _jit_velocity_jet(self, jnp.asarray(t, dtype=self.dtype), order)
 
     def covariant_acceleration(self, t):
         """D ṡ/dt: the tangent projection of the ambient second derivative (Section 4.1),
@@ -267,14 +285,15 @@ class Spline:
         out = jax.vmap(lambda *j: covariant_derivatives(man, list(j), order)[-1])(*jets)
         return jax.tree.map(lambda x: x.reshape(*shape, *x.shape[1:]), out)
 
-    def _velocity_derivative(self, t, order):
+    def _velocity_jet(self, t, order):
+        """[ξ, ..., ξ^(order)] at t (any shape) from one time jet of order ``order + 1``."""
         if isinstance(self.manifold, Euclidean):
-            return self._euclidean_derivative(t, order + 1)
+            return [self._euclidean_derivative(t, j + 1) for j in range(order + 1)]
         shape = t.shape
         jets = self._jet(t.reshape(-1), order + 1)
         man = self.manifold
-        out = jax.vmap(lambda *j: velocity_derivatives(man, list(j), order)[-1])(*jets)
-        return jax.tree.map(lambda x: x.reshape(*shape, *x.shape[1:]), out)
+        out = jax.vmap(lambda *j: velocity_derivatives(man, list(j), order))(*jets)
+        return [jax.tree.map(lambda x: x.reshape(*shape, *x.shape[1:]), o) for o in out]
 
     def _euclidean_derivative(self, t, order):
         shape = t.shape
@@ -349,8 +368,8 @@ def _jit_covariant(spline, t, order):
 
 
 @functools.partial(jax.jit, static_argnums=2)
-def _jit_velocity_derivative(spline, t, order):
-    return spline._velocity_derivative(t, order)
+def _jit_velocity_jet(spline, t, order):
+    return spline._velocity_jet(t, order)
 
 
 def _check_order(name, order, minimum):

@@ -354,13 +354,14 @@ def _evaluate_chunk(spline, t, order):
 
     man = spline.manifold
     out = [spline(t)]
-    for j in range(1, order + 1):
-        if isinstance(man, Euclidean):
-            out.append(spline.derivative(t, j))
-        elif j <= man.max_order:  # the frame-file convention: ξ, ξ', ξ'', ... (Lie groups)
-            out.append(spline.velocity_derivative(t, j - 1))
-        else:  # spheres: the covariant acceleration
-            out.append(spline.covariant_acceleration(t))
+    if order == 0:
+        return tuple(out)
+    if isinstance(man, Euclidean):
+        out += [spline.derivative(t, j) for j in range(1, order + 1)]
+    elif order <= man.max_order:  # the frame-file convention: ξ, ξ', ξ'', ... (one jet)
+        out += spline.velocity_jet(t, order - 1)
+    else:  # spheres: the velocity and the covariant acceleration
+        out += [spline.velocity(t), spline.covariant_acceleration(t)][:order]
     return tuple(out)
 
 

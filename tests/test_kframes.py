@@ -58,9 +58,10 @@ def _knot_err(got, want):
     return out
 
 
-@functools.partial(jax.jit, static_argnums=2)
 def _velocity_jet(s, t, m):
-    return [s.velocity_derivative(t, q) for q in range(m)]
+    """[ξ, ..., ξ^(m−1)] from one jet (``velocity_jet``; the last order is also checked
+    against ``velocity_derivative`` in test_velocity_jet_is_velocity_derivative)."""
+    return s.velocity_jet(t, m - 1)
 
 
 @pytest.mark.parametrize("name,k,m", CASES)
@@ -218,3 +219,14 @@ def test_product_factors_take_their_own_derivatives():
     for j in (1, 2, 3):
         got = s.derivative(times, j)[1]
         np.testing.assert_allclose(np.asarray(got), np.asarray(derivs[j - 1][1]), atol=1e-12)
+
+
+def test_velocity_jet_is_velocity_derivative():
+    man = MANIFOLDS["SO3"]
+    times, points, derivs = random_frames(man, 11, 4, 2)
+    s = js.interpolate(times, points, *derivs, m=3, manifold=man)
+    t = jnp.linspace(times[0], times[-1], 9)
+    jet = s.velocity_jet(t, 2)
+    for q in range(3):
+        np.testing.assert_allclose(np.asarray(jet[q]), np.asarray(s.velocity_derivative(t, q)),
+                                   rtol=0, atol=1e-12)
