@@ -492,10 +492,42 @@ def interpolate(
     if orders is not None:
         derivatives = _apply_orders(orders, derivatives, n, k)
 
+    if _is_concrete(times, points, derivatives):
+        points, derivatives = _round_onto(manifold, points, derivatives)
     spline = Spline(times, points, derivatives, smoothing, m, manifold, extrapolate)
     if _is_concrete(times, points, derivatives):
         _check_values_eagerly(spline)
     return spline
+
+
+#: Points within this distance of the manifold (``point_error``), but beyond the dtype's
+#: check tolerance, are rounded data (quaternions to 6 decimals, rotation matrices to 7
+#: digits) and are projected onto the manifold by :func:`interpolate` (eager inputs only).
+ROUNDED_TOL = 1e-5
+
+
+def _round_onto(manifold, points, derivatives):
+    """``(points, derivatives)`` with the points off the manifold by at most ROUNDED_TOL
+    projected onto it (``manifold.project_point``) and their velocities projected onto the new
+    tangent spaces (spheres); points on it (within the check tolerance) and their frames are
+    unchanged, bit for bit."""
+    err = np.asarray(jax.vmap(manifold.point_error)(points))
+    atol = default_atol(points)
+    fix = (err > atol) & (err <= max(ROUNDED_TOL, atol))
+    if not fix.any():
+        return points, derivatives
+    keep = jnp.asarray(fix)
+
+    def select(new, old):
+        return jax.tree.map(
+            lambda a, b: jnp.where(keep.reshape((-1,) + (1,) * (a.ndim - 1)), a, b), new, old)
+
+    points = select(jax.vmap(manifold.project_point)(points), points)
+    if derivatives:
+        v = derivatives[0]
+        tangent = jax.vmap(lambda p, x: manifold.project(p, manifold.to_ambient(p, x)))(points, v)
+        derivatives = (select(tangent, v), *derivatives[1:])
+    return points, derivatives
 
 
 def _derivative_name(j):
@@ -528,7 +560,10 @@ def _value_messages(spline) -> list[str]:
     names = ["times", "points"] + [_derivative_name(j) for j in range(1, spline.k + 1)]
     messages = ["`times` must be strictly increasing (knot {i})"]
     messages += [f"`{name}` must be finite (knot {{i}})" for name in names]
-    messages.append(f"`points` must lie on {spline.manifold!r} (knot {{i}})")
+    messages.append(
+        f"`points` must lie on {spline.manifold!r} (knot {{i}}); points within {ROUNDED_TOL:g} "
+        "of it (rounded data) are projected onto it, farther ones are errors: normalise "
+        "quaternions or orthogonalise rotation matrices first (manifold.project_point)")
     if spline.derivatives:
         messages.append("`velocities` must be tangent at their points (knot {i})")
     return messages

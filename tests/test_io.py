@@ -224,3 +224,29 @@ def test_cli_sample_at_other_timestamps(tmp_path, capsys):
     assert cli.main(["sample", str(tmp_path / "a.txt"), "--num", "3", "--derivatives", "1",
                      "--out", str(tmp_path / "x.txt")]) == 2
     assert "poses only" in capsys.readouterr().err
+
+
+# --- rounded points in the Python API --------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["SO3", "SO3_quat", "SO4", "SE3", "S2", "SO3xR3"])
+def test_rounded_points_are_projected(name):
+    from helpers import MANIFOLDS, random_frames
+
+    man = MANIFOLDS[name]
+    times, points, derivs = random_frames(man, 2, 4, 1)
+    rounded = jax.tree.map(lambda x: jnp.round(x, 6), points)  # as files store them
+    s = js.interpolate(times, rounded, *derivs, m=2, manifold=man)
+    err = jax.vmap(man.point_error)(s.points)
+    assert float(jnp.max(err)) <= 1e-13
+    # within 1e-6 of the rounded data, and exact points are kept bit for bit
+    assert max(float(jnp.max(jnp.abs(a - b))) for a, b in
+               zip(jax.tree.leaves(s.points), jax.tree.leaves(rounded), strict=True)) <= 1e-5
+    exact = js.interpolate(times, points, *derivs, m=2, manifold=man)
+    for a, b in zip(jax.tree.leaves(exact.points), jax.tree.leaves(points), strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    far = jax.tree.map(lambda x: x * 1.01, points)
+    if name == "SO3xR3":
+        far = (far[0], points[1])
+    with pytest.raises(ValueError, match="project_point"):
+        js.interpolate(times, far, *derivs, m=2, manifold=man)

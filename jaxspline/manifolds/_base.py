@@ -201,6 +201,12 @@ class Manifold(abc.ABC):
     def point_error(self, p: Array) -> Array:
         """A scalar measuring how far p is from the manifold (0 on it)."""
 
+    def project_point(self, p: Array) -> Array:
+        """The point of the manifold nearest to a p slightly off it (rounded data: a
+        quaternion stored to 6 decimals, a rotation matrix to 7 digits); p itself where
+        points are unconstrained (R^d). One point."""
+        return p
+
     def tangent_error(self, p: Array, v: Array) -> Array:
         """A scalar measuring how far v is from T_p M in tangent coordinates (0 if tangent)."""
         del p, v

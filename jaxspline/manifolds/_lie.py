@@ -52,7 +52,7 @@ import jax.numpy as jnp
 from .._numerics import safe_norm
 from ._base import Array, Manifold
 
-__all__ = ["MatrixLieGroup", "matmul", "rotation_error"]
+__all__ = ["MatrixLieGroup", "matmul", "nearest_rotation", "rotation_error"]
 
 _CONVENTIONS = ("spatial", "body")
 
@@ -60,6 +60,15 @@ _CONVENTIONS = ("spatial", "body")
 def matmul(a: Array, b: Array) -> Array:
     """``a @ b`` at full float32 precision on every backend (no TF32)."""
     return jnp.matmul(a, b, precision="highest")
+
+
+def nearest_rotation(r: Array) -> Array:
+    """The rotation matrix nearest to a square r in the Frobenius norm (the orthogonal polar
+    factor, by SVD, with the sign of the last singular direction fixed so that det = +1)."""
+    u, _, vt = jnp.linalg.svd(r)
+    flip = jnp.where(jnp.linalg.det(matmul(u, vt)) < 0, -1.0, 1.0).astype(r.dtype)
+    u = u.at[..., :, -1].multiply(flip[..., None])
+    return matmul(u, vt)
 
 
 def rotation_error(r: Array) -> Array:

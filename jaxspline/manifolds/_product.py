@@ -181,6 +181,10 @@ class Product(Manifold):
             f.random_tangent(k, pi, scale) for f, k, pi in zip(self.factors, keys, p, strict=True)
         )
 
+    def project_point(self, p):
+        """Factor by factor."""
+        return self._map("project_point", self._check(p, "p"))
+
     def point_error(self, p):
         """The largest of the factors' point errors."""
         return functools.reduce(jnp.maximum, self._map("point_error", self._check(p, "p")))

@@ -48,7 +48,7 @@ from .._numerics import (
     x_minus_sin_over_cube_sqrt,
 )
 from ._base import Array
-from ._lie import MatrixLieGroup, matmul, rotation_error
+from ._lie import MatrixLieGroup, matmul, nearest_rotation, rotation_error
 from ._so3 import (
     _skew_vee3,
     cross_columns,
@@ -254,6 +254,11 @@ class SE3(MatrixLieGroup):
         t = jax.random.normal(kt, (*shape, 3, 1), dtype=dtype)
         bottom = jnp.broadcast_to(jnp.asarray([0.0, 0.0, 0.0, 1.0], dtype=dtype), (*shape, 1, 4))
         return jnp.concatenate([jnp.concatenate([r, t], axis=-1), bottom], axis=-2)
+
+    def project_point(self, p):
+        """The nearest rotation in the 3x3 block, the bottom row set to (0, 0, 0, 1)."""
+        p = p.at[:3, :3].set(nearest_rotation(p[:3, :3]))
+        return p.at[3].set(jnp.asarray([0.0, 0.0, 0.0, 1.0], dtype=p.dtype))
 
     def point_error(self, p):
         """Rotation error of the 3x3 block (‖RᵀR − I‖_F + |det R − 1|) plus the distance of

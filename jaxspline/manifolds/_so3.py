@@ -41,7 +41,7 @@ from .._numerics import (
     safe_normalize,
 )
 from ._base import Array
-from ._lie import MatrixLieGroup, matmul, rotation_error
+from ._lie import MatrixLieGroup, matmul, nearest_rotation, rotation_error
 
 __all__ = [
     "SO3",
@@ -452,6 +452,10 @@ class SO3(MatrixLieGroup):
         dtype = dtype or jnp.result_type(float)
         q = safe_normalize(jax.random.normal(key, (*shape, 4), dtype=dtype))
         return q if self._quat else quaternion_to_matrix(q)
+
+    def project_point(self, p):
+        """Quaternion: q / ‖q‖. Matrix: the nearest rotation (:func:`nearest_rotation`)."""
+        return p / jnp.sqrt(jnp.sum(p * p)) if self._quat else nearest_rotation(p)
 
     def point_error(self, p):
         """Matrix: ‖pᵀp − I‖_F + |det p − 1|. Quaternion: |‖q‖ − 1|."""

@@ -39,7 +39,7 @@ from jax import lax
 
 from .._numerics import safe_atan2_angle
 from ._base import Array
-from ._lie import MatrixLieGroup, matmul, rotation_error
+from ._lie import MatrixLieGroup, matmul, nearest_rotation, rotation_error
 from ._so3 import so3_exp, so3_log
 
 __all__ = ["SO", "expm_skew", "log_orthogonal", "skew_pairs"]
@@ -295,3 +295,7 @@ class SO(MatrixLieGroup):
     def point_error(self, p):
         """‖pᵀp − I‖_F + |det p − 1|."""
         return rotation_error(p)
+
+    def project_point(self, p):
+        """The nearest rotation (:func:`~jaxspline.manifolds._lie.nearest_rotation`)."""
+        return nearest_rotation(p)

@@ -196,6 +196,10 @@ class Sphere(Manifold):
         v = scale * jax.random.normal(key, self.tangent_shape, dtype=jnp.result_type(p))
         return self.project(p, v)
 
+    def project_point(self, p):
+        """p / ‖p‖."""
+        return p / jnp.sqrt(jnp.sum(p * p))
+
     def point_error(self, p):
         """|‖p‖ − 1|."""
         return jnp.abs(jnp.sqrt(jnp.sum(p * p)) - 1.0)
