@@ -29,8 +29,10 @@ of its two segments (the time warp is then continuous at the knots, but the curv
 changes a little, so the peaks are re-measured), followed by the uniform scaling that makes the
 result exactly feasible again; repeated ``iterations`` times, keeping the fastest feasible
 result (never slower than (1)). The result is verified on a grid twice as fine; where a peak
-between samples exceeds a limit there, the uniform scaling fixes it, and the peaks reported
-are those of the fine grid (the search grid and its midpoints).
+between samples exceeds a limit there (or the rounding of large knot times, such as epoch
+timestamps, perturbs the segments), a uniform scaling with a margin of a few roundings
+fixes it, and the peaks reported are those of the fine grid (the search grid and its
+midpoints).
 """
 
 from __future__ import annotations
@@ -244,10 +246,16 @@ def retime(spline, max_speed=None, max_acceleration=None, *, samples: int = DEFA
         current = _uniform(current, float(np.max(r)))
         if _duration(current) < _duration(best):
             best = current
-    r, sp, ac = _ratios(best, samples, vmax, amax, fine=True)
-    if np.max(r) > 1.0:  # a peak between the search's samples
-        best = _uniform(best, float(np.max(r)))
+    # Knot times are rounded to the resolution of their magnitude (epoch timestamps: ~2e-7 s),
+    # which perturbs the segment lengths, so the last scaling keeps a margin of a few of those
+    # roundings relative to the shortest segment.
+    t = np.asarray(best.times, np.float64)
+    margin = 1.0 + 8.0 * np.spacing(np.max(np.abs(t))) / np.min(np.diff(t))
+    for _ in range(3):
         r, sp, ac = _ratios(best, samples, vmax, amax, fine=True)
+        if np.max(r) <= 1.0:  # else a peak between the search's samples, or time rounding
+            break
+        best = _uniform(best, float(np.max(r)) * margin)
     if not info:
         return best
     peak_speed = tuple(float(x) for x in sp.max(axis=0))

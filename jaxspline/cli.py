@@ -537,6 +537,12 @@ def _fit(args) -> int:
     return 0
 
 
+def _storable(fmt, derivatives):
+    """The derivatives a format of knot frames keeps: none in TUM and KITTI (poses only), the
+    velocity in EuRoC (its linear part), all in the frames formats."""
+    return {"tum": (), "kitti": (), "euroc": tuple(derivatives[:1])}.get(fmt, derivatives)
+
+
 # --- retime ------------------------------------------------------------------------------------
 
 
@@ -573,7 +579,7 @@ def _retime(args) -> int:
         fast.times,
         fast.points,
         frames.manifold,
-        fast.derivatives if args.out_format not in ("tum", "kitti") else (),
+        _storable(args.out_format, fast.derivatives),
         format=args.out_format,
         m=spline.m,
         comment=f"jaxspline retime of {frames.path}",
@@ -659,7 +665,7 @@ def _tune(args) -> int:
         np.asarray(tuned.times),
         tuned.points,
         frames.manifold,
-        tuned.derivatives,
+        _storable(args.out_format, tuned.derivatives),
         format=args.out_format,
         m=spline.m,
         comment=f"jaxspline tune: {args.objective} over {','.join(free)} of {frames.path}",

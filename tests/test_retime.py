@@ -56,6 +56,10 @@ def test_limits_hold_and_beat_uniform_scaling():
     assert speed <= vmax * (1 + 1e-3) and acc <= amax * (1 + 1e-3), (speed, acc)
     assert max(speed / vmax, np.sqrt(acc / amax)) >= 1 - 1e-3  # no uniform speed-up is feasible
     np.testing.assert_array_equal(np.asarray(fast(fast.times)), np.asarray(p))  # same points
+    # epoch timestamps (resolution ~2e-7 s): still within the limits
+    late = s.replace(times=s.times + 1.3e9)
+    _, info = js.retime(late, max_speed=vmax, max_acceleration=amax, info=True)
+    assert info.within_limits, info
 
 
 def test_se3_limits_angular_and_linear():
