@@ -45,7 +45,8 @@ __all__ = [
 
 
 def _locate(spline, t):
-    return locate(spline.times, t, clamp=spline.extrapolate == "clamp")
+    return locate(spline.times, t, clamp=spline.extrapolate == "clamp",
+                  periodic=spline.extrapolate == "periodic")
 
 
 def _frame_columns(spline):

@@ -83,13 +83,15 @@ def segment_index(times, t):
     return jax.lax.cond(jnp.any(nxt[i] <= t), exact, lambda i: i, i)
 
 
-def locate(times, t, clamp: bool = False):
+def locate(times, t, clamp: bool = False, periodic: bool = False):
     """Segment index, local parameter τ and segment length h of query times ``t``.
 
     The one knot location of the library (``Spline.locate``, the evaluation layer, tests and
     benchmarks call it): i = :func:`segment_index`, τ = (t − t_i)/h_i, h_i = t_{i+1} − t_i.
-    With ``clamp`` (static) the queries are first clipped to [t_0, t_{n−1}]. A query exactly at
-    an interior knot t_i belongs to segment i (τ = 0); t = t_{n−1} to the last (τ = 1).
+    With ``clamp`` (static) the queries are first clipped to [t_0, t_{n−1}]; with ``periodic``
+    (static) those outside are wrapped into it (t_0 + (t − t_0) mod (t_{n−1} − t_0); queries
+    inside are used as they are, bit for bit). A query exactly at an interior knot t_i belongs
+    to segment i (τ = 0); t = t_{n−1} to the last (τ = 1).
 
     Args:
       times: knot times ``(n,)``.
@@ -100,6 +102,10 @@ def locate(times, t, clamp: bool = False):
     """
     if clamp:
         t = jnp.clip(t, times[0], times[-1])
+    if periodic:
+        inside = (t >= times[0]) & (t <= times[-1])
+        wrapped = times[0] + jnp.mod(t - times[0], times[-1] - times[0])
+        t = jnp.where(inside, t, wrapped)
     idx = segment_index(times, t)
     t0 = times[idx]
     h = times[idx + 1] - t0

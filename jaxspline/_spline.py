@@ -11,6 +11,8 @@ Extrapolation policy (``extrapolate=`` of :func:`interpolate`):
     segment's formula at τ < 0 or τ > 1 (as ``scipy.interpolate.PPoly``).
   * ``"clamp"``: the query time is clamped to [t_0, t_{n−1}]: the curve is held at its end
     points outside, and derivatives of order >= 1 are zero there.
+  * ``"periodic"`` (``interpolate(..., periodic=True)``): a closed curve of period
+    t_{n−1} − t_0; queries outside are wrapped into [t_0, t_{n−1}].
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ from .manifolds._euclidean import Euclidean
 
 __all__ = ["Spline", "interpolate", "validate"]
 
-_EXTRAPOLATE = ("extend", "clamp")
+_EXTRAPOLATE = ("extend", "clamp", "periodic")
 _LAYOUTS = ("columns", "rows")
 
 
@@ -52,7 +54,7 @@ class Spline:
       smoothing: the smoothing function φ (a pytree).
       m: smoothness order (static).
       manifold: the manifold (static).
-      extrapolate: ``"extend"`` or ``"clamp"`` (static).
+      extrapolate: ``"extend"``, ``"clamp"`` or ``"periodic"`` (static).
 
     Build one with :func:`interpolate`. All arrays are pytree leaves; ``m``, the manifold and
     the policy are static, so ``jax.jit``, ``jax.vmap`` and ``jax.grad`` apply directly.
@@ -127,7 +129,8 @@ class Spline:
         knot t_i belongs to segment i (τ = 0); t = t_{n−1} belongs to the last segment (τ = 1).
         """
         # i = clip(searchsorted(times, t, "right") − 1, 0, n − 2), O(1) per query (_knots.py).
-        return locate(self.times, jnp.asarray(t, dtype=self.dtype), self.extrapolate == "clamp")
+        return locate(self.times, jnp.asarray(t, dtype=self.dtype), self.extrapolate == "clamp",
+                      self.extrapolate == "periodic")
 
     @property
     def _engine_derivatives(self) -> tuple:
@@ -412,6 +415,7 @@ def interpolate(
     smoothing: Smoothing | None = None,
     orders=None,
     extrapolate: str = "extend",
+    periodic: bool = False,
 ) -> Spline:
     """The two-step spline through the frames (times, points, derivatives).
 
@@ -430,6 +434,12 @@ def interpolate(
         the components there are Taylor polynomials of degree k_i and s^(j)(t_i) = 0 for
         k_i < j <= m. Default: every knot prescribes all k given orders.
       extrapolate: ``"extend"`` (evaluate the end segments beyond the knots) or ``"clamp"``.
+      periodic: a closed spline (issue 16): the last frame is the first one again, so the
+        curve is C^m across the wrap t_{n−1} ≡ t_0, and queries outside [t_0, t_{n−1}] wrap
+        (``extrapolate="periodic"``). The last point must equal the first (within the point
+        check's tolerance, or be its ±q on unit quaternions); the last knot's derivatives
+        are replaced by the first knot's. (``tune`` with ``free_end_velocities`` would free
+        the two ends separately: leave it off for closed splines.)
 
     Value checks (sorted knots, finite data, points on the manifold, tangent velocities) run
     eagerly when the inputs are concrete; under ``jit``/``vmap`` use :func:`validate`.
@@ -442,6 +452,11 @@ def interpolate(
     """
     if extrapolate not in _EXTRAPOLATE:
         raise ValueError(f"`extrapolate` must be one of {_EXTRAPOLATE}; got {extrapolate!r}")
+    if periodic:
+        if extrapolate not in ("extend", "periodic"):
+            raise ValueError(f"`periodic=True` wraps queries; it excludes "
+                             f"extrapolate={extrapolate!r}")
+        extrapolate = "periodic"
     times = jnp.asarray(times)
     if times.ndim != 1:
         raise ValueError(f"`times` must be 1-dimensional; got shape {times.shape}")
@@ -491,6 +506,8 @@ def interpolate(
 
     if orders is not None:
         derivatives = _apply_orders(orders, derivatives, n, k)
+    if extrapolate == "periodic":
+        points, derivatives = _close(manifold, points, derivatives)
 
     if _is_concrete(times, points, derivatives):
         points, derivatives = _round_onto(manifold, points, derivatives)
@@ -498,6 +515,26 @@ def interpolate(
     if _is_concrete(times, points, derivatives):
         _check_values_eagerly(spline)
     return spline
+
+
+def _close(manifold, points, derivatives):
+    """The frames with the last one replaced by the first (a closed spline); when concrete,
+    the last point must be the first (``point_error``-scale tolerance; ±q for quaternions)."""
+    first = jax.tree.map(lambda a: a[0], points)
+    last = jax.tree.map(lambda a: a[-1], points)
+    if _is_concrete(points):
+        rep = manifold.nearest_representative(last, first)
+        gap = max(float(jnp.max(jnp.abs(a - b))) for a, b in
+                  zip(jax.tree.leaves(rep), jax.tree.leaves(first), strict=True))
+        tol = max(ROUNDED_TOL, default_atol(points))
+        if not gap <= tol:
+            raise ValueError(f"`periodic=True`: the last point must equal the first (they "
+                             f"differ by {gap:.3g} > {tol:g})")
+
+    def copy_first(tree):
+        return jax.tree.map(lambda a: a.at[-1].set(a[0]), tree)
+
+    return copy_first(points), tuple(copy_first(d) for d in derivatives)
 
 
 #: Points within this distance of the manifold (``point_error``), but beyond the dtype's

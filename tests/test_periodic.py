@@ -1,0 +1,63 @@
+"""Closed splines, ``interpolate(..., periodic=True)`` (issue 16, item 4). float64.
+
+* C^m across the wrap on every manifold: the jets from both sides, ``spline.derivative(t, j)``
+  at t_{n−1} (the last segment at τ = 1) and at t_0 (the first at τ = 0), agree for
+  j = 0..m to 1e-10 relative to max(1, |jet|).
+* Queries outside [t_0, t_{n−1}] wrap: s(t + T) = s(t) to 1e-12 (T = t_{n−1} − t_0).
+* A last point that is not the first is an error; on quaternions −q is accepted.
+"""
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from helpers import MANIFOLDS, random_frames
+
+import jaxspline as js
+
+jax.config.update("jax_enable_x64", True)
+
+M = 3
+
+
+@functools.partial(jax.jit, static_argnums=2)
+def _jets(s, t, m):
+    return [s(t)] + [s.derivative(t, j) for j in range(1, m + 1)]
+
+
+def _closed(man, seed=4):
+    times, points, derivs = random_frames(man, seed, 5, 1, scale=0.5)
+    points = jax.tree.map(lambda a: a.at[-1].set(a[0]), points)
+    return times, points, derivs
+
+
+@pytest.mark.parametrize("name", ["R3", "SO3", "SO3_quat_body", "SE3", "S2", "SO3xR3"])
+def test_closed_spline_is_cm_across_the_wrap(name):
+    man = MANIFOLDS[name]
+    times, points, derivs = _closed(man)
+    s = js.interpolate(times, points, *derivs, m=M, manifold=man, periodic=True)
+    ends = jnp.stack([times[-1], times[0]])
+    for j, jet in enumerate(_jets(s, ends, M)):
+        for leaf in jax.tree.leaves(jet):
+            a, b = np.asarray(leaf[0]), np.asarray(leaf[1])
+            assert np.max(np.abs(a - b)) <= 1e-10 * max(1.0, np.max(np.abs(b))), (j, a, b)
+    period = float(times[-1] - times[0])
+    t = jnp.linspace(times[0] + 0.01, times[-1] - 0.01, 7)
+    for shift in (period, -2 * period):
+        for a, b in zip(jax.tree.leaves(s(t + shift)), jax.tree.leaves(s(t)), strict=True):
+            np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=0, atol=1e-12)
+
+
+def test_closed_spline_needs_the_first_point_last():
+    man = MANIFOLDS["SO3_quat"]
+    times, points, derivs = _closed(man)
+    flipped = points.at[-1].multiply(-1.0)  # −q: the same rotation
+    js.interpolate(times, flipped, *derivs, m=2, manifold=man, periodic=True)
+    with pytest.raises(ValueError, match="last point must equal the first"):
+        js.interpolate(times, points.at[-1].set(points[1]), *derivs, m=2, manifold=man,
+                       periodic=True)
+    with pytest.raises(ValueError, match="periodic"):
+        js.interpolate(times, points, *derivs, m=2, manifold=man, periodic=True,
+                       extrapolate="clamp")
