@@ -72,13 +72,34 @@ def _lie_third_order(manifold, v, a):
                      f"them; got {manifold}")
 
 
-def _central(times, points, manifold, order):
+def _periodic_stencils(n: int, width: int):
+    """For a closed curve (knot n − 1 is knot 0 again): per knot, the ``width − 1`` nearest
+    knots around the loop, as (index among the n − 1 distinct knots, whole periods to add)."""
+    distinct = n - 1
+    width = min(width, distinct if distinct % 2 else distinct - 1)
+    r = width // 2
+    idx, wraps = [], []
+    for i in range(n):
+        base = i % distinct
+        offsets = [o for o in range(-r, r + 1) if o != 0]
+        idx.append([(base + o) % distinct for o in offsets])
+        wraps.append([(base + o) // distinct for o in offsets])
+    return jnp.asarray(idx), jnp.asarray(wraps)
+
+
+def _central(times, points, manifold, order, periodic=False):
     """Derivatives of orders 1..``order`` at every knot of the polynomial through its
     stencil's log coordinates (module docstring)."""
     n = times.shape[0]
     width = 3 if order == 1 else 5
-    nb = _stencils(n, width)  # (n, w − 1)
-    x = times[nb] - times[:, None]  # offsets (n, w − 1)
+    if periodic:  # the stencils wrap around the loop (the last knot is the first again)
+        nb, wraps = _periodic_stencils(n, width)
+        period = times[-1] - times[0]
+        base = times[jnp.arange(n) % (n - 1)]
+        x = times[nb] + wraps * period - base[:, None]
+    else:
+        nb = _stencils(n, width)  # (n, w − 1)
+        x = times[nb] - times[:, None]  # offsets (n, w − 1)
     scale = jnp.max(jnp.abs(x), axis=1, keepdims=True)  # conditions the Vandermonde matrix
     powers = jnp.arange(1, nb.shape[1] + 1)
     vander = (x / scale)[:, :, None] ** powers  # u(x) = Σ_{a>=1} c_a (x / scale)^a
@@ -91,8 +112,11 @@ def _central(times, points, manifold, order):
             out.append((math.factorial(j) * cj / scale**j).reshape((n,) + u.shape[2:]))
         return out
 
+    at = points
+    if periodic:  # the last knot is the first: the same base point, bit for bit
+        at = jax.tree.map(lambda a: a[jnp.arange(n) % (n - 1)], points)
     logs = jax.vmap(lambda p, q: jax.vmap(lambda b: manifold.log(p, b))(q))(
-        points, jax.tree.map(lambda a: a[nb], points))
+        at, jax.tree.map(lambda a: a[nb], points))
     leaves, tree = jax.tree.flatten(logs)
     per_leaf = [leaf(u) for u in leaves]
     derivs = [jax.tree.unflatten(tree, [d[j] for d in per_leaf]) for j in range(order)]
@@ -103,7 +127,7 @@ def _central(times, points, manifold, order):
 
 
 def estimate_derivatives(times, points, manifold=None, order: int = 1, method: str = "central",
-                         *, m: int | None = None, steps: int = 100):
+                         *, m: int | None = None, steps: int = 100, periodic: bool = False):
     """Velocities (``order=1``) or velocities and accelerations (``order=2``) at the knots,
     from the points alone (module docstring for the formulas).
 
@@ -116,6 +140,9 @@ def estimate_derivatives(times, points, manifold=None, order: int = 1, method: s
       method: ``"central"`` or ``"min-energy"``.
       m: the smoothness order of the spline tuned by ``"min-energy"`` (default max(2, order)).
       steps: L-BFGS steps of ``"min-energy"``.
+      periodic: a closed curve (the last point is the first again, as for
+        ``interpolate(..., periodic=True)``): the stencils wrap around the loop, so the first
+        and last knots get the same, centred, estimate.
 
     Returns:
       A tuple ``(velocities,)`` or ``(velocities, accelerations)``, each ``(n, *tangent_shape)``
@@ -145,11 +172,14 @@ def estimate_derivatives(times, points, manifold=None, order: int = 1, method: s
         raise ValueError(
             f"estimate_derivatives: {manifold} takes frames up to order {manifold.max_order}; "
             f"got order={order}")
-    derivatives = _central(times, points, manifold, order)
+    if periodic and times.shape[0] < 4:
+        raise ValueError("estimate_derivatives: a closed curve needs at least 4 knots (3 "
+                         "distinct points)")
+    derivatives = _central(times, points, manifold, order, periodic)
     if method == "central":
         return derivatives
     spline = interpolate(times, points, *derivatives, m=max(2, order) if m is None else m,
-                         manifold=manifold)
+                         manifold=manifold, periodic=periodic)
     free = ("velocities", "accelerations", "derivatives_3")[:order]
     objective = ("acceleration", "jerk", "snap")[order - 1]
     tuned, _ = tune(spline, objective, free=free, steps=steps,

@@ -61,3 +61,18 @@ def test_closed_spline_needs_the_first_point_last():
     with pytest.raises(ValueError, match="periodic"):
         js.interpolate(times, points, *derivs, m=2, manifold=man, periodic=True,
                        extrapolate="clamp")
+
+
+def test_closed_curve_estimates_wrap_around():
+    """Periodic stencils equal the ordinary (centred) ones on the curve unrolled over three
+    periods, at every knot of the middle copy (1e-12)."""
+    th = jnp.array([0.0, 1.0, 2.2, 3.1, 4.4, 5.2, 2 * np.pi])
+    p = jnp.stack([jnp.cos(th), jnp.sin(th), 0.1 * jnp.sin(2 * th)], -1)
+    got = js.estimate_derivatives(th, p, order=2, periodic=True)
+    period = 2 * np.pi
+    t3 = jnp.concatenate([th[:-1] - period, th[:-1], th[:-1] + period, th[-1:] + period])
+    p3 = jnp.concatenate([p[:-1], p[:-1], p[:-1], p[-1:]])
+    want = js.estimate_derivatives(t3, p3, order=2)
+    for g, w in zip(got, want, strict=True):
+        np.testing.assert_allclose(np.asarray(g[:-1]), np.asarray(w[6:12]), rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(np.asarray(g[-1]), np.asarray(g[0]))
