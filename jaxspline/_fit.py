@@ -107,9 +107,10 @@ def _rho(kind, sq, delta):
     return delta**2 * jnp.log1p(sq / delta**2)
 
 
-@functools.partial(jax.jit, static_argnames=("m", "manifold", "robust", "steps", "smooth"))
+@functools.partial(jax.jit,
+                   static_argnames=("m", "manifold", "robust", "steps", "smooth", "periodic"))
 def _run(points0, derivs0, knots, seg, tau, ys, w, lam, delta, rtol, *, m, manifold, robust,
-         steps, smooth=True):
+         steps, smooth=True, periodic=False):
     man = manifold
     h = knots[1:] - knots[:-1]
     # Preconditioning: the derivative of order q is optimised as D_q Δ^q (Δ the mean knot
@@ -122,7 +123,10 @@ def _run(points0, derivs0, knots, seg, tau, ys, w, lam, delta, rtol, *, m, manif
         pts = jax.vmap(lambda p, d: man.exp(p, _tangent(man, p, d)))(points0, deltas)
         derivs = tuple(jax.vmap(lambda p, d, q=q: _tangent(man, p, jax.tree.map(
             lambda x: x / spacing**q, d)))(pts, d) for q, d in enumerate(scaled, start=1))
-        return interpolate(knots, pts, *derivs, m=m, manifold=man)
+        if periodic:  # the parameters are the distinct knots; the last is the first again
+            again = lambda tree: jax.tree.map(lambda a: jnp.concatenate([a, a[:1]]), tree)  # noqa: E731
+            pts, derivs = again(pts), tuple(again(d) for d in derivs)
+        return interpolate(knots, pts, *derivs, m=m, manifold=man, periodic=periodic)
 
     def residual_sq(s):
         p0, d0, p1, d1 = s._frames(seg)
@@ -152,7 +156,7 @@ def _run(points0, derivs0, knots, seg, tau, ys, w, lam, delta, rtol, *, m, manif
 def fit(times, samples, knot_times=None, *, knot_spacing=None, manifold=None, k: int = 1,
         m: int | None = None, weights=None, smoothness: float | None = None,
         robust: str | None = None, robust_scale: float | None = None, steps: int = 500,
-        rtol: float = 1e-10, info: bool = False):
+        rtol: float = 1e-10, periodic: bool = False, info: bool = False):
     """The spline of the module docstring fitted to ``samples``; ``(spline, FitInfo)`` with
     ``info=True``.
 
@@ -171,6 +175,8 @@ def fit(times, samples, knot_times=None, *, knot_spacing=None, manifold=None, k:
         the starting spline).
       steps: L-BFGS steps (the loop stops earlier when converged).
       rtol: gradient tolerance relative to the initial gradient.
+      periodic: a closed spline (``interpolate(..., periodic=True)``): the last knot's frame is
+        the first's, so the fit is C^m across the wrap (for samples of a loop).
     """
     if robust not in ROBUST_LOSSES:
         raise ValueError(f"fit: `robust` must be one of {ROBUST_LOSSES}; got {robust!r}")
@@ -200,7 +206,15 @@ def fit(times, samples, knot_times=None, *, knot_spacing=None, manifold=None, k:
     nearest = np.where(np.abs(t[better] - knots) < np.abs(t[nearest] - knots), better, nearest)
     points0 = jax.tree.map(lambda a: a[jnp.asarray(nearest)], ys)
     kj = jnp.asarray(knots, dtype)
-    derivs0 = tuple(estimate_derivatives(kj, points0, manifold, order=k)) if k else ()
+    if periodic:
+        if knots.size < 4:
+            raise ValueError("fit: a closed spline needs at least 4 knots")
+        points0 = jax.tree.map(lambda a: a.at[-1].set(a[0]), points0)
+    derivs0 = tuple(estimate_derivatives(kj, points0, manifold, order=k, periodic=periodic)) \
+        if k else ()
+    if periodic:  # the distinct knots only
+        points0 = jax.tree.map(lambda a: a[:-1], points0)
+        derivs0 = tuple(jax.tree.map(lambda a: a[:-1], d) for d in derivs0)
     w = jnp.ones(t.size, dtype) if weights is None else jnp.asarray(weights, dtype)
     lam = DEFAULT_SMOOTHNESS if smoothness is None else float(smoothness)
     delta = 1.0 if robust_scale is None else float(robust_scale)
@@ -208,12 +222,13 @@ def fit(times, samples, knot_times=None, *, knot_spacing=None, manifold=None, k:
             jnp.asarray(lam, dtype))
     if robust is not None and robust_scale is None:  # δ from the starting residuals
         _, _, _, _, sq0, _ = _run(*args, jnp.asarray(1.0, dtype), jnp.asarray(rtol, dtype),
-                                  m=m, manifold=manifold, robust=None, steps=0, smooth=False)
+                                  m=m, manifold=manifold, robust=None, steps=0, smooth=False,
+                                  periodic=periodic)
         delta = 1.345 * 1.4826 * float(np.median(np.sqrt(np.sum(np.asarray(sq0), axis=1))))
         delta = max(delta, np.finfo(np.float64).tiny)
     s, loss, converged, k_steps, sq0, sq1 = _run(
         *args, jnp.asarray(delta, dtype), jnp.asarray(rtol, dtype), m=m, manifold=manifold,
-        robust=robust, steps=int(steps), smooth=lam != 0)
+        robust=robust, steps=int(steps), smooth=lam != 0, periodic=periodic)
     if not info:
         return s
     rms = lambda sq: tuple(float(x) for x in np.sqrt(np.mean(np.asarray(sq), axis=0)))  # noqa: E731

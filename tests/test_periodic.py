@@ -76,3 +76,16 @@ def test_closed_curve_estimates_wrap_around():
     for g, w in zip(got, want, strict=True):
         np.testing.assert_allclose(np.asarray(g[:-1]), np.asarray(w[6:12]), rtol=0, atol=1e-12)
         np.testing.assert_array_equal(np.asarray(g[-1]), np.asarray(g[0]))
+
+
+def test_closed_fit():
+    """A fit of noisy samples of a loop with ``periodic=True`` is closed (C^m across the wrap)
+    and closer to the loop than the noise."""
+    t = jnp.linspace(0.0, 2 * np.pi, 400)
+    clean = jnp.stack([jnp.cos(t), jnp.sin(t)], -1)
+    noisy = clean + jnp.asarray(np.random.default_rng(3).normal(scale=0.01, size=clean.shape))
+    s = js.fit(t, noisy, knot_spacing=2 * np.pi / 8, k=2, steps=200, periodic=True)
+    ends = jnp.stack([s.times[-1], s.times[0]])
+    for jet in _jets(s, ends, 2):
+        np.testing.assert_allclose(np.asarray(jet[0]), np.asarray(jet[1]), rtol=0, atol=1e-12)
+    assert float(jnp.sqrt(jnp.mean(jnp.sum((s(t) - clean) ** 2, -1)))) < 0.01
