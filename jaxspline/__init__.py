@@ -51,15 +51,15 @@ except _PackageNotFoundError:  # not installed (e.g. imported from a source chec
 del _PackageNotFoundError, _version
 
 __all__ = [
-    "SE3",
-    "SO",
-    "SO3",
     "Euclidean",
     "FitInfo",
     "Manifold",
     "OBJECTIVES",
     "Product",
     "RetimeInfo",
+    "SE3",
+    "SO",
+    "SO3",
     "Smoothing",
     "Sphere",
     "Spline",
@@ -75,8 +75,8 @@ __all__ = [
     "interpolate",
     "learnable_smoothing",
     "peak_acceleration",
-    "retime",
     "peak_speed",
+    "retime",
     "sample_uniform",
     "shard_batch",
     "shard_evaluate",

@@ -142,10 +142,11 @@ def estimate_derivatives(times, points, manifold=None, order: int = 1, method: s
       steps: L-BFGS steps of ``"min-energy"``.
       periodic: a closed curve (the last point is the first again, as for
         ``interpolate(..., periodic=True)``): the stencils wrap around the loop, so the first
-        and last knots get the same, centred, estimate.
+        and last knots get the same, centred, estimate (``"min-energy"`` then tunes the other
+        knots and keeps that one).
 
     Returns:
-      A tuple ``(velocities,)`` or ``(velocities, accelerations)``, each ``(n, *tangent_shape)``
+      A tuple of ``order`` arrays (velocities, accelerations, jerks), each ``(n, *tangent_shape)``
       in the manifold's tangent coordinates, ready for ``js.interpolate(times, points, *d)``.
 
     >>> import jax.numpy as jnp, jaxspline as js
@@ -182,6 +183,8 @@ def estimate_derivatives(times, points, manifold=None, order: int = 1, method: s
                          manifold=manifold, periodic=periodic)
     free = ("velocities", "accelerations", "derivatives_3")[:order]
     objective = ("acceleration", "jerk", "snap")[order - 1]
+    # A closed curve keeps its wrap knot (first = last) at the central estimate: tuning the
+    # two ends separately would open it.
     tuned, _ = tune(spline, objective, free=free, steps=steps,
-                    free_end_velocities=True, progress=False)
+                    free_end_velocities=not periodic, progress=False)
     return tuple(tuned.derivatives)

@@ -1,8 +1,8 @@
 """Fitting a spline to dense, noisy samples (issue 16, item 1).
 
 Given samples (t_j, y_j), j = 1..N, on a manifold and knot times T_0 < ... < T_{n−1} (given, or
-every ``knot_spacing``), find the frames (points p_i and derivatives of orders 1..k) of the C^m
-two-step spline s minimising
+about every ``knot_spacing``: :func:`knot_grid`), find the frames (points p_i and derivatives
+of orders 1..k) of the C^m two-step spline s minimising
 
     F = Σ_j w_j ρ(‖log(s(t_j), y_j)‖²) / Σ_j w_j  +  λ E_2(s) / (T_{n−1} − T_0)
 
@@ -73,8 +73,8 @@ class FitInfo(NamedTuple):
 
 
 def knot_grid(t0: float, t1: float, spacing: float) -> np.ndarray:
-    """Knot times every ``spacing`` from t0, the last at t1 (merged with the one before it
-    when that would make a segment shorter than spacing/2)."""
+    """Equally spaced knot times from t0 to t1: round((t1 − t0)/spacing) segments (at least
+    one), so the spacing used is the nearest one that ends exactly at t1."""
     if not spacing > 0:
         raise ValueError(f"fit: `knot_spacing` must be > 0; got {spacing!r}")
     n = max(1, int(np.floor((t1 - t0) / spacing + 0.5)))

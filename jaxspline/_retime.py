@@ -241,6 +241,8 @@ def retime(spline, max_speed=None, max_acceleration=None, *, samples: int = DEFA
         r, _, _ = _ratios(current, samples, vmax, amax)
         seg = np.sqrt(np.maximum(r, 1e-3))
         knot = np.sqrt(np.concatenate([[seg[0]], seg]) * np.concatenate([seg, [seg[-1]]]))
+        if spline.extrapolate == "periodic":  # the wrap knot is one knot: one scale
+            knot[0] = knot[-1] = np.sqrt(seg[0] * seg[-1])
         current = _stretch(current, seg, knot)
         r, _, _ = _ratios(current, samples, vmax, amax)
         current = _uniform(current, float(np.max(r)))
@@ -256,6 +258,8 @@ def retime(spline, max_speed=None, max_acceleration=None, *, samples: int = DEFA
         if np.max(r) <= 1.0:  # else a peak between the search's samples, or time rounding
             break
         best = _uniform(best, float(np.max(r)) * margin)
+    else:
+        r, sp, ac = _ratios(best, samples, vmax, amax, fine=True)  # the peaks reported
     if not info:
         return best
     peak_speed = tuple(float(x) for x in sp.max(axis=0))

@@ -209,7 +209,8 @@ class Spline:
     def velocity_jet(self, t, order: int = 1) -> list:
         """``[ξ, ξ', ..., ξ^(order)]`` at ``t``: :meth:`velocity_derivative` of every order up
         to ``order`` from one time jet (one compiled program, cheaper than ``order + 1``
-        separate calls); each ``(*t.shape, *tangent_shape)``. On SO3: the angular velocity,
+        separate calls; in R^d the exact derivatives of the segment polynomials); each
+        ``(*t.shape, *tangent_shape)``. On SO3: the angular velocity,
         acceleration, jerk, ...
 
         >>> import jax.numpy as jnp, jaxspline as js
@@ -349,7 +350,8 @@ class Spline:
     def to_ppoly(self):
         """The spline as a ``scipy.interpolate.PPoly`` (R^d only; scipy required).
 
-        Outside [t_0, t_{n−1}] PPoly extends the end polynomials, as ``extrapolate="extend"``.
+        Outside [t_0, t_{n−1}] PPoly extends the end polynomials, as ``extrapolate="extend"``;
+        a periodic spline gives a PPoly with ``extrapolate="periodic"``.
         """
         try:
             from scipy.interpolate import PPoly
@@ -357,7 +359,8 @@ class Spline:
             raise ImportError("to_ppoly needs scipy: pip install 'jaxspline[test]'") from err
         c = np.asarray(self.segment_coefficients(real_time=True))  # (n-1, deg+1, d)
         c = np.moveaxis(c[:, ::-1, :], 1, 0)  # PPoly: (deg+1, n-1, d), highest power first
-        return PPoly(c, np.asarray(self.times), extrapolate=True)
+        mode = "periodic" if self.extrapolate == "periodic" else True
+        return PPoly(c, np.asarray(self.times), extrapolate=mode)
 
 
 @functools.partial(jax.jit, static_argnums=(2, 3))
@@ -438,11 +441,15 @@ def interpolate(
         curve is C^m across the wrap t_{n−1} ≡ t_0, and queries outside [t_0, t_{n−1}] wrap
         (``extrapolate="periodic"``). The last point must equal the first (within the point
         check's tolerance, or be its ±q on unit quaternions); the last knot's derivatives
-        are replaced by the first knot's. (``tune`` with ``free_end_velocities`` would free
-        the two ends separately: leave it off for closed splines.)
+        are replaced by the first knot's. (``tune`` with ``free_end_velocities`` and
+        ``with_frame`` at one end treat the two ends separately: leave the first off, and give
+        both ends the same frame with the second.)
 
     Value checks (sorted knots, finite data, points on the manifold, tangent velocities) run
     eagerly when the inputs are concrete; under ``jit``/``vmap`` use :func:`validate`.
+    Concrete points within ``ROUNDED_TOL`` = 1e-5 of the manifold (rounded data) are first
+    projected onto it (``manifold.project_point``); traced inputs are used as they are, so
+    under ``jit`` project rounded data yourself.
 
     >>> import jax.numpy as jnp, jaxspline as js
     >>> s = js.interpolate(jnp.array([0., 1., 3.]), jnp.array([[0., 0.], [1., 1.], [2., 0.]]),

@@ -49,9 +49,6 @@ import time
 
 __all__ = ["main"]
 
-#: Samples evaluated per compiled call; longer runs are chunked and report progress.
-CHUNK = 1 << 16
-
 _EPILOG = """\
 formats (detected by extension and content; --format / --out-format override):
   tum    TUM: 'timestamp tx ty tz qx qy qz qw' per line (.txt, .tum; '#' comments)
@@ -174,8 +171,9 @@ def _parser() -> argparse.ArgumentParser:
     frames_args(fit)
     fit.add_argument("--knot-spacing", type=float, required=True, metavar="DT",
                      help="time between knots")
-    fit.add_argument("--k", type=int, default=2,
-                     help="derivative orders per knot (default 2: velocities and accelerations)")
+    fit.add_argument("--k", type=int, default=None,
+                     help="derivative orders per knot (default 2, velocities and accelerations, "
+                     "where the manifold takes 2-frames, else 1)")
     fit.add_argument("--smoothness", type=float, default=None, metavar="L",
                      help="weight of the acceleration energy (default: js.fit's)")
     fit.add_argument("--robust", default=None, choices=("huber", "cauchy"),
@@ -314,7 +312,7 @@ def _check_plot_path(path):
 
     if not str(path).lower().endswith(".png"):
         raise FrameFileError(path, "--plot needs a .png file name")
-    from ._demo import _matplotlib
+    from ._plots import _matplotlib
 
     _matplotlib("or leave out --plot")  # before any work, so nothing is written without it
     directory = os.path.dirname(os.path.abspath(path))
@@ -348,35 +346,6 @@ def _spline(frames, m, extrapolate="extend"):
         raise FrameFileError(frames.path, str(err)) from None
 
 
-def _evaluate_chunk(spline, t, order):
-    """(points, derivatives of orders 1..order) at times t, in one jitted program."""
-    from .manifolds import Euclidean
-
-    man = spline.manifold
-    out = [spline(t)]
-    if order == 0:
-        return tuple(out)
-    if isinstance(man, Euclidean):
-        out += [spline.derivative(t, j) for j in range(1, order + 1)]
-    elif order <= man.max_order:  # the frame-file convention: ξ, ξ', ξ'', ... (one jet)
-        out += spline.velocity_jet(t, order - 1)
-    else:  # spheres: the velocity and the covariant acceleration
-        out += [spline.velocity(t), spline.covariant_acceleration(t)][:order]
-    return tuple(out)
-
-
-_JIT_EVALUATE = None
-
-
-def _jit_evaluate():
-    global _JIT_EVALUATE
-    if _JIT_EVALUATE is None:
-        import jax
-
-        _JIT_EVALUATE = jax.jit(_evaluate_chunk, static_argnums=2)
-    return _JIT_EVALUATE
-
-
 def _sample_times(spline, num):
     import numpy as np
 
@@ -386,44 +355,13 @@ def _sample_times(spline, num):
     return out
 
 
-def sample_spline(spline, times, order: int = 0, progress: bool = True):
-    """Evaluate points and derivatives of orders 1..``order`` at ``times`` (numpy, (N,)).
-
-    Runs in chunks of :data:`CHUNK` samples (one compiled program, the last chunk padded),
-    reporting progress on stderr when there is more than one chunk. Returns ``(points,
-    [derivative_1, ...])`` as numpy arrays (tuples on products) with leading axis N.
-    """
-    import jax
-    import jax.numpy as jnp
-    import numpy as np
-
-    fn = _jit_evaluate()
-    n = len(times)
-    if n <= CHUNK:
-        out = fn(spline, jnp.asarray(times), order)
-        out = jax.tree.map(np.asarray, out)
-        return out[0], list(out[1:])
-    chunks = -(-n // CHUNK)
-    padded = np.full(chunks * CHUNK, times[-1])
-    padded[:n] = times
-    parts = []
-    start = time.perf_counter()
-    for c in range(chunks):
-        out = fn(spline, jnp.asarray(padded[c * CHUNK : (c + 1) * CHUNK]), order)
-        parts.append(jax.tree.map(np.asarray, out))
-        if progress:
-            done = min(n, (c + 1) * CHUNK)
-            _progress(f"sample: {done}/{n} points ({time.perf_counter() - start:.1f} s)")
-    out = jax.tree.map(lambda *xs: np.concatenate(xs)[:n], *parts)
-    return out[0], list(out[1:])
-
-
 # --- sample ------------------------------------------------------------------------------------
 
 
 def _sample(args) -> int:
     import numpy as np
 
+    from ._sampling import sample_spline
     from .io import read_times, write_trajectory
 
     if args.num is not None and args.num < 2:
@@ -461,7 +399,7 @@ def _sample(args) -> int:
         comment=f"jaxspline sample: {ts.size} samples of {frames.path}, m = {spline.m}",
     )
     if args.plot:
-        from ._demo import plot_spline
+        from ._plots import plot_spline
 
         plot_spline(args.plot, [("spline", spline)], frames=frames)
     print(f"wrote {ts.size} samples to {args.out} ({fmt})"
@@ -485,12 +423,13 @@ def _fit(args) -> int:
 
     from ._fit import fit
     from ._retime import _factor_name, channel_names
+    from ._sampling import sample_spline
     from .io import output_format, read_trajectory, write_trajectory
     from .manifolds import Product
 
     if not args.knot_spacing > 0:
         raise _UsageError(f"--knot-spacing must be > 0; got {args.knot_spacing}")
-    if args.k < 1 or args.steps < 0:
+    if (args.k is not None and args.k < 1) or args.steps < 0:
         raise _UsageError("--k must be >= 1 and --steps >= 0")
     if args.tol is not None and not args.tol > 0:
         raise _UsageError(f"--tol must be > 0; got {args.tol}")
@@ -503,6 +442,7 @@ def _fit(args) -> int:
     frames = read_trajectory(args.frames, in_format, manifold=args.manifold, times=args.times,
                              rate=args.rate, tol=args.tol)
     man = frames.manifold
+    args.k = min(2, man.max_order) if args.k is None else args.k
     if args.k > man.max_order:
         raise _UsageError(f"--k: {frames.name} takes frames up to order {man.max_order}")
     span = frames.times[-1] - frames.times[0]
@@ -525,7 +465,7 @@ def _fit(args) -> int:
                          spline.derivatives, format=out_format, m=spline.m,
                          comment=f"jaxspline fit of {frames.path}")
     if args.plot:
-        from ._demo import plot_spline
+        from ._plots import plot_spline
 
         plot_spline(args.plot, [("fit", spline)], frames=frames)
     names = channel_names(man) if isinstance(man, Product) else (_factor_name(man),)
@@ -537,10 +477,22 @@ def _fit(args) -> int:
     return 0
 
 
-def _storable(fmt, derivatives):
-    """The derivatives a format of knot frames keeps: none in TUM and KITTI (poses only), the
-    velocity in EuRoC (its linear part), all in the frames formats."""
-    return {"tum": (), "kitti": (), "euroc": tuple(derivatives[:1])}.get(fmt, derivatives)
+def _storable(fmt, derivatives, path):
+    """The derivatives a format of knot frames keeps: all in the frames formats; in TUM none
+    and in EuRoC the linear velocity only (said on stderr: reading the file back estimates the
+    rest again, so the result is only approximately reproduced); KITTI stores no timestamps,
+    so new knot times cannot be written to it at all."""
+    from ._io import FrameFileError
+
+    if fmt == "kitti":
+        raise FrameFileError(path, "KITTI files have no timestamps, so they cannot hold new "
+                             "knot times: write .json, .csv, .npz or TUM")
+    if fmt in ("tum", "euroc"):
+        _progress(f"{fmt.upper()} keeps the knot poses and times"
+                  + (" and linear velocities" if fmt == "euroc" else "")
+                  + "; the other frame derivatives are in .json, .csv or .npz outputs")
+        return tuple(derivatives[:1]) if fmt == "euroc" else ()
+    return derivatives
 
 
 # --- retime ------------------------------------------------------------------------------------
@@ -579,13 +531,13 @@ def _retime(args) -> int:
         fast.times,
         fast.points,
         frames.manifold,
-        _storable(args.out_format, fast.derivatives),
+        _storable(args.out_format, fast.derivatives, args.out),
         format=args.out_format,
         m=spline.m,
         comment=f"jaxspline retime of {frames.path}",
     )
     if args.plot:
-        from ._demo import plot_spline
+        from ._plots import plot_spline
 
         plot_spline(args.plot, [("input", spline), ("retimed", fast)], frames=frames)
     peaks = ", ".join(f"{c} {v:.4g}/{a:.4g}" for c, v, a in
@@ -665,13 +617,13 @@ def _tune(args) -> int:
         np.asarray(tuned.times),
         tuned.points,
         frames.manifold,
-        _storable(args.out_format, tuned.derivatives),
+        _storable(args.out_format, tuned.derivatives, args.out),
         format=args.out_format,
         m=spline.m,
         comment=f"jaxspline tune: {args.objective} over {','.join(free)} of {frames.path}",
     )
     if args.plot:
-        from ._demo import plot_spline
+        from ._plots import plot_spline
 
         plot_spline(args.plot, [("before", spline), ("tuned", tuned)], frames=frames)
     status = _STATUS.get(int(getattr(history, "status", -1)), "")

@@ -235,7 +235,7 @@ def merge_linear_velocities(man, points, velocities, linear):
 # --- reading ------------------------------------------------------------------------------------
 
 
-def _numeric_rows(path, expect: int | None, what: str, skip_header: bool = False):
+def _numeric_rows(path, expect: int | None, what: str):
     """(values (n, c), line numbers) of a whitespace/comma separated numeric file."""
     rows, lines = [], []
     with open(path, encoding="utf-8", errors="replace") as f:
@@ -243,10 +243,6 @@ def _numeric_rows(path, expect: int | None, what: str, skip_header: bool = False
             s = line.strip()
             if not s or s.startswith("#"):
                 continue
-            if skip_header and not rows and not lines:
-                skip_header = False
-                if not _looks_numeric(s):
-                    continue
             fields = [x for x in _SPLIT.split(s) if x]
             if expect is not None and len(fields) != expect:
                 raise FrameFileError(path, f"expected {expect} numbers ({what}); found "
@@ -269,10 +265,6 @@ def _is_float(x) -> bool:
         return True
     except ValueError:
         return False
-
-
-def _looks_numeric(line: str) -> bool:
-    return all(_is_float(x) for x in _SPLIT.split(line) if x)
 
 
 def _check_times(path, t, lines):
@@ -445,9 +437,9 @@ def read_trajectory(path, format: str | None = None, *, manifold=None, times=Non
 
 
 def read_times(spec) -> np.ndarray:
-    """Timestamps from ``spec``: a trajectory or frames file (its times), a text file of numbers
-    (one per line or separated by spaces or commas; ``#`` comments), or a string of
-    comma-separated numbers."""
+    """Timestamps from ``spec``: a trajectory or frames file (its times), a text file of one
+    number per line (``#`` comments; KITTI's times.txt), or a string of comma-separated
+    numbers."""
     spec = str(spec)
     if os.path.isfile(spec):
         ext = os.path.splitext(spec)[1].lower()
@@ -461,10 +453,7 @@ def read_times(spec) -> np.ndarray:
         line = _first_data_line(spec)
         if line is not None and len([x for x in _SPLIT.split(line) if x]) == 8:
             return _read_tum(spec, np.inf)[0]
-        values, lines = _numeric_rows(spec, None, "timestamps")
-        if values.shape[1] != 1:
-            raise FrameFileError(spec, f"a times file has one number per line; found "
-                                 f"{values.shape[1]}")
+        values, lines = _numeric_rows(spec, 1, "a times file has one time per line")
         t = values[:, 0]
         _check_times(spec, t, lines)
         return t

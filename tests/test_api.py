@@ -1,5 +1,6 @@
 """The public surface is pinned (issue 15, item 3): a change to the names jaxspline exports is a
-visible decision, made here and in CHANGELOG.md. DESIGN.md's contract names are among them."""
+visible decision, made here and in CHANGELOG.md. The names of the design's public contract
+(shared/DESIGN.md, outside this repository; copied into CONTRACT below) are among them."""
 
 import jaxspline as js
 import jaxspline.io
@@ -15,7 +16,7 @@ PUBLIC = {
 IO = {"TRAJECTORY_FORMATS", "POSE_TOL", "DERIVATIVE_SOURCES", "detect_format",
       "read_trajectory", "write_trajectory", "read_times", "pose_manifold",
       "complete_derivatives"}
-#: DESIGN.md, "Public contract".
+#: shared/DESIGN.md, "Public contract" (copied by hand: update both together).
 CONTRACT = {"smoothing", "Euclidean", "SO3", "SO", "SE3", "Sphere", "Product", "interpolate",
             "energy", "tune", "retime", "stack"}
 SPLINE_METHODS = {"derivative", "velocity", "covariant_acceleration", "times", "points",

@@ -272,10 +272,11 @@ def test_sample_writes_lie_group_frames_of_any_order(tmp_path):
 
 
 def test_sample_long_run_reports_progress_and_plot(tmp_path, capsys, monkeypatch):
-    from jaxspline import cli
 
     pytest.importorskip("matplotlib")
-    monkeypatch.setattr(cli, "CHUNK", 64)
+    from jaxspline import _sampling
+
+    monkeypatch.setattr(_sampling, "CHUNK", 64)
     _, times, points, vel = _frames("sphere2")
     src = tmp_path / "f.csv"
     _write_input(src, "sphere2", times, points, vel, "csv")

@@ -239,7 +239,7 @@ def test_rounded_points_are_projected(name):
     s = js.interpolate(times, rounded, *derivs, m=2, manifold=man)
     err = jax.vmap(man.point_error)(s.points)
     assert float(jnp.max(err)) <= 1e-13
-    # within 1e-6 of the rounded data, and exact points are kept bit for bit
+    # within 1e-5 of the rounded data, and exact points are kept bit for bit
     assert max(float(jnp.max(jnp.abs(a - b))) for a, b in
                zip(jax.tree.leaves(s.points), jax.tree.leaves(rounded), strict=True)) <= 1e-5
     exact = js.interpolate(times, points, *derivs, m=2, manifold=man)

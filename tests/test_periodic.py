@@ -1,10 +1,12 @@
 """Closed splines, ``interpolate(..., periodic=True)`` (issue 16, item 4). float64.
 
-* C^m across the wrap on every manifold: the jets from both sides, ``spline.derivative(t, j)``
-  at t_{n−1} (the last segment at τ = 1) and at t_0 (the first at τ = 0), agree for
-  j = 0..m to 1e-10 relative to max(1, |jet|).
+* C^m across the wrap on R^3, SO3, SO3 (quaternions, body), SE3, S^2 and SO3 × R^3: the jets
+  from both sides, ``spline.derivative(t, j)`` at t_{n−1} (the last segment at τ = 1) and at
+  t_0 (the first at τ = 0), agree for j = 0..m to 1e-10 relative to max(1, |jet|).
 * Queries outside [t_0, t_{n−1}] wrap: s(t + T) = s(t) to 1e-12 (T = t_{n−1} − t_0).
 * A last point that is not the first is an error; on quaternions −q is accepted.
+* ``estimate_derivatives(..., periodic=True)`` equals the centred estimate on the unrolled
+  curve (1e-12); ``fit(..., periodic=True)`` is closed and averages the noise.
 """
 
 import functools
@@ -89,3 +91,16 @@ def test_closed_fit():
     for jet in _jets(s, ends, 2):
         np.testing.assert_allclose(np.asarray(jet[0]), np.asarray(jet[1]), rtol=0, atol=1e-12)
     assert float(jnp.sqrt(jnp.mean(jnp.sum((s(t) - clean) ** 2, -1)))) < 0.01
+
+
+def test_retime_and_min_energy_keep_a_closed_curve_closed():
+    th = jnp.array([0.0, 1.0, 2.2, 3.1, 4.4, 5.2, 2 * np.pi])
+    p = jnp.stack([jnp.cos(th), 2 * jnp.sin(th)], -1)
+    v, = js.estimate_derivatives(th, p, method="min-energy", periodic=True, steps=50)
+    np.testing.assert_array_equal(np.asarray(v[0]), np.asarray(v[-1]))
+    s = js.interpolate(th, p, v, m=2, periodic=True)
+    fast = js.retime(s, max_speed=1.0, max_acceleration=1.5)
+    assert fast.extrapolate == "periodic"
+    ends = jnp.stack([fast.times[-1], fast.times[0]])
+    for jet in _jets(fast, ends, 2):
+        np.testing.assert_allclose(np.asarray(jet[0]), np.asarray(jet[1]), rtol=0, atol=1e-12)

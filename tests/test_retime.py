@@ -9,7 +9,7 @@
   limit is attained (to 1e-3): no uniform speed-up of the result stays feasible.
 * It is at least as fast as the best uniform scaling, and more than 1.5x faster on a case built
   to need non-uniform durations (slow and fast segments).
-* SE3 and SO3 × R^3 limit (angular, linear) separately.
+* SE3 limits (angular, linear) separately (SO3 × R^3 shares the channel code, unchecked here).
 """
 
 import jax
@@ -101,7 +101,8 @@ def test_cli_retime(tmp_path, capsys):
                    '"points": [[0, 0], [1, 0], [1, 1], [3, 1]]}')
     out = tmp_path / "o.json"
     assert cli.main(["retime", str(src), "--max-speed", "0.5", "--out", str(out)]) == 0
-    assert "within the limits" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "within the limits" in printed and "NOT within" not in printed
     back = read_trajectory(out)
     assert back.times[-1] > 3.0 and back.k >= 1
     np.testing.assert_allclose(back.points, [[0, 0], [1, 0], [1, 1], [3, 1]], atol=1e-15)
