@@ -108,9 +108,10 @@ def _rho(kind, sq, delta):
 
 
 @functools.partial(jax.jit,
-                   static_argnames=("m", "manifold", "robust", "steps", "smooth", "periodic"))
+                   static_argnames=("m", "manifold", "robust", "steps", "smooth", "periodic",
+                                    "auto_delta"))
 def _run(points0, derivs0, knots, seg, tau, ys, w, lam, delta, rtol, *, m, manifold, robust,
-         steps, smooth=True, periodic=False):
+         steps, smooth=True, periodic=False, auto_delta=False):
     man = manifold
     h = knots[1:] - knots[:-1]
     # Preconditioning: the derivative of order q is optimised as D_q Δ^q (Δ the mean knot
@@ -147,6 +148,9 @@ def _run(points0, derivs0, knots, seg, tau, ys, w, lam, delta, rtol, *, m, manif
     p0_tangent = jax.vmap(lambda p: jax.tree.map(jnp.zeros_like, man.log(p, p)))(points0)
     params0 = (p0_tangent, tuple(jax.tree.map(lambda x, q=q: x * spacing**q, d)
                                  for q, d in enumerate(derivs0, start=1)))
+    if auto_delta:  # δ from the starting residuals: 1.345 × the MAD-consistent scale
+        start = jnp.sqrt(jnp.sum(residual_sq(build(params0)), axis=1))
+        delta = jnp.maximum(1.345 * 1.4826 * jnp.median(start), jnp.finfo(start.dtype).tiny)
     c = _lbfgs_loop(loss, params0, steps, rtol, jnp.zeros((), knots.dtype),
                     jnp.asarray(np.sqrt(np.finfo(np.float64).eps), knots.dtype), None, _LBFGS())
     s0, s1 = build(params0), build(c["x"])
@@ -220,15 +224,10 @@ def fit(times, samples, knot_times=None, *, knot_spacing=None, manifold=None, k:
     delta = 1.0 if robust_scale is None else float(robust_scale)
     args = (points0, derivs0, kj, jnp.asarray(seg), jnp.asarray(tau, dtype), ys, w,
             jnp.asarray(lam, dtype))
-    if robust is not None and robust_scale is None:  # δ from the starting residuals
-        _, _, _, _, sq0, _ = _run(*args, jnp.asarray(1.0, dtype), jnp.asarray(rtol, dtype),
-                                  m=m, manifold=manifold, robust=None, steps=0, smooth=False,
-                                  periodic=periodic)
-        delta = 1.345 * 1.4826 * float(np.median(np.sqrt(np.sum(np.asarray(sq0), axis=1))))
-        delta = max(delta, np.finfo(np.float64).tiny)
     s, loss, converged, k_steps, sq0, sq1 = _run(
         *args, jnp.asarray(delta, dtype), jnp.asarray(rtol, dtype), m=m, manifold=manifold,
-        robust=robust, steps=int(steps), smooth=lam != 0, periodic=periodic)
+        robust=robust, steps=int(steps), smooth=lam != 0, periodic=periodic,
+        auto_delta=robust is not None and robust_scale is None)
     if not info:
         return s
     rms = lambda sq: tuple(float(x) for x in np.sqrt(np.mean(np.asarray(sq), axis=0)))  # noqa: E731

@@ -44,8 +44,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._jets import covariant_derivatives, segment_jet
+from ._objectives import _safe_sqrt
 from .manifolds import SE3, Euclidean, Product
-from .manifolds._so3 import vee3
+from .manifolds._so3 import _skew_vee3
 
 __all__ = ["retime", "RetimeInfo", "channel_names"]
 
@@ -94,17 +95,8 @@ def _factor_name(f):
     return "angular" if hasattr(f, "hat") else type(f).__name__.lower()
 
 
-def _safe_sqrt(x):
-    pos = x > 0
-    return jnp.where(pos, jnp.sqrt(jnp.where(pos, x, 1.0)), 0.0)
-
-
 def _norm(v):
     return _safe_sqrt(jnp.sum(v * v))
-
-
-def _skew_vee(a):
-    return 0.5 * vee3(a - a.T)
 
 
 def _point_norms(man, jet):
@@ -112,7 +104,7 @@ def _point_norms(man, jet):
     if isinstance(man, SE3):
         s, s1, s2 = jet
         r = s[:3, :3]
-        w, a = _skew_vee(s1[:3, :3] @ r.T), _skew_vee(s2[:3, :3] @ r.T)
+        w, a = _skew_vee3(s1[:3, :3] @ r.T), _skew_vee3(s2[:3, :3] @ r.T)
         return (jnp.stack([_norm(w), _norm(s1[:3, 3])]),
                 jnp.stack([_norm(a), _norm(s2[:3, 3])]))
     v1, v2 = covariant_derivatives(man, jet, 2)

@@ -477,6 +477,23 @@ def _fit(args) -> int:
     return 0
 
 
+def _write_result(args, frames, before, after, comment):
+    """Write the knot frames of the new spline (``after = (label, spline)``) to OUT in its
+    format (:func:`_storable`) and, with --plot, draw it next to ``before`` (the input)."""
+    import numpy as np
+
+    from .io import write_trajectory
+
+    new = after[1]
+    write_trajectory(args.out, np.asarray(new.times), new.points, frames.manifold,
+                     _storable(args.out_format, new.derivatives, args.out),
+                     format=args.out_format, m=new.m, comment=comment)
+    if args.plot:
+        from ._plots import plot_spline
+
+        plot_spline(args.plot, [before, after], frames=frames)
+
+
 def _storable(fmt, derivatives, path):
     """The derivatives a format of knot frames keeps: all in the frames formats; in TUM none
     and in EuRoC the linear velocity only (said on stderr: reading the file back estimates the
@@ -514,7 +531,6 @@ def _limit(text, flag):
 
 def _retime(args) -> int:
     from ._retime import retime
-    from .io import write_trajectory
 
     vmax = _limit(args.max_speed, "--max-speed")
     amax = _limit(args.max_acceleration, "--max-acceleration")
@@ -526,20 +542,8 @@ def _retime(args) -> int:
         fast, info = retime(spline, max_speed=vmax, max_acceleration=amax, info=True)
     except ValueError as err:
         raise _UsageError(str(err)) from None
-    write_trajectory(
-        args.out,
-        fast.times,
-        fast.points,
-        frames.manifold,
-        _storable(args.out_format, fast.derivatives, args.out),
-        format=args.out_format,
-        m=spline.m,
-        comment=f"jaxspline retime of {frames.path}",
-    )
-    if args.plot:
-        from ._plots import plot_spline
-
-        plot_spline(args.plot, [("input", spline), ("retimed", fast)], frames=frames)
+    _write_result(args, frames, ("input", spline), ("retimed", fast),
+                  f"jaxspline retime of {frames.path}")
     peaks = ", ".join(f"{c} {v:.4g}/{a:.4g}" for c, v, a in
                       zip(info.channels, info.peak_speed, info.peak_acceleration, strict=True))
     print(f"total time {info.input_total_time:.6g} -> {info.total_time:.6g} s (uniform scaling "
@@ -563,7 +567,6 @@ _STATUS = {
 def _tune(args) -> int:
     import numpy as np
 
-    from .io import write_trajectory
 
     try:
         from ._objectives import OBJECTIVES
@@ -612,20 +615,8 @@ def _tune(args) -> int:
         progress=False,
     )
     loss = np.asarray(history.loss)
-    write_trajectory(
-        args.out,
-        np.asarray(tuned.times),
-        tuned.points,
-        frames.manifold,
-        _storable(args.out_format, tuned.derivatives, args.out),
-        format=args.out_format,
-        m=spline.m,
-        comment=f"jaxspline tune: {args.objective} over {','.join(free)} of {frames.path}",
-    )
-    if args.plot:
-        from ._plots import plot_spline
-
-        plot_spline(args.plot, [("before", spline), ("tuned", tuned)], frames=frames)
+    _write_result(args, frames, ("before", spline), ("tuned", tuned),
+                  f"jaxspline tune: {args.objective} over {','.join(free)} of {frames.path}")
     status = _STATUS.get(int(getattr(history, "status", -1)), "")
     state = "converged" if bool(history.converged) else "not converged"
     print(

@@ -49,7 +49,6 @@ from ._io import (
     DEFAULT_TOL,
     FrameFileError,
     Frames,
-    _nearest_rotation,
     atomic_write,
     manifold_name,
     parse_manifold,
@@ -148,13 +147,13 @@ def _is_pose_manifold(man) -> bool:
 
 
 def _quaternion_to_matrix(q):
-    """(n, 4) unit quaternions (w, x, y, z) -> (n, 3, 3) rotation matrices (numpy)."""
-    w, x, y, z = q.T
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
+    """(n, 4) unit quaternions (w, x, y, z) -> (n, 3, 3) rotation matrices, through the
+    library's ``quaternion_to_matrix``."""
+    import jax.numpy as jnp
+
+    from .manifolds._so3 import quaternion_to_matrix
+
+    return np.asarray(quaternion_to_matrix(jnp.asarray(q, jnp.float64)))
 
 
 def _matrix_to_quaternion(r):
@@ -297,7 +296,11 @@ def _check_rotations(path, r, lines, tol):
         raise FrameFileError(
             path, f"rotation is not orthogonal (error {err[i]:.3g} > tolerance {tol:g}, --tol to "
             "accept more)", i + 1, int(lines[i]))
-    return _nearest_rotation(r.copy())
+    import jax.numpy as jnp
+
+    from .manifolds._lie import nearest_rotation
+
+    return np.asarray(nearest_rotation(jnp.asarray(r, jnp.float64)))
 
 
 def _finite(path, values, lines):
