@@ -30,6 +30,22 @@ Conventions
   pointwise map (s, a) -> to_ambient(s, project(s, a)) along the jet of s, so no order is
   ever nested.
 
+Two arithmetics of the same formulas
+------------------------------------
+* ``"jet"``: ``jax.experimental.jet``, each order its own array. Its programs grow like K² in
+  the order K but fuse into few, fast loops: the fastest to *run* on many points.
+* ``"stacked"``: jaxspline/_series.py, each series one array with the orders on a trailing
+  axis and products as one matrix product. Its programs are a small multiple of the formula's
+  size at every order: the fastest to *compile*, especially under the reverse mode of tuning,
+  but 2–4x slower to run on large grids (measured in benchmarks/README.md, "Derivatives in
+  closed form").
+
+:func:`arithmetic` picks one from the static number of points a program evaluates: stacked
+up to :data:`STACKED_MAX_POINTS` (the grids of tuning, fitting and retiming a spline of a few
+dozen knots, and small query batches, where compile time is the first call's cost), jet
+above (evaluation at many queries). Formulas without Taylor rules (``manifold.taylor_mode``
+False: SO(d >= 4)) take ``"nested"`` forward mode.
+
 Under :func:`~jaxspline._numerics.taylor_mode` the float64 sin/cos kernel (a custom_jvp,
 which jet does not process) gives way to ``jnp.sin``/``jnp.cos``: jet values equal
 ``spline(t)`` to rounding, not bitwise.
@@ -44,9 +60,25 @@ import jax.numpy as jnp
 from jax.experimental import jet as _jet
 
 from ._numerics import taylor_mode
+from ._series import taylor as _stacked_taylor
 from ._two_step import segment_point
 
-__all__ = ["segment_jet", "covariant_derivatives", "velocity_derivatives"]
+__all__ = ["segment_jet", "covariant_derivatives", "velocity_derivatives", "arithmetic",
+           "STACKED_MAX_POINTS"]
+
+#: Programs evaluating at most this many points take the stacked arithmetic (module
+#: docstring). At 512 points (32 segments × 16 quadrature nodes) a gradient of the covariant
+#: jerk energy on SO3 runs in 16 ms stacked against 7 ms with jet, and compiles ~7 s faster.
+STACKED_MAX_POINTS = 512
+
+
+def arithmetic(manifold, num_points: int) -> str:
+    """The Taylor arithmetic for a program evaluating ``num_points`` points (static):
+    ``"nested"`` without Taylor rules, else ``"stacked"`` up to :data:`STACKED_MAX_POINTS`,
+    else ``"jet"``."""
+    if not manifold.taylor_mode:
+        return "nested"
+    return "stacked" if num_points <= STACKED_MAX_POINTS else "jet"
 
 
 def _series(x, order):
@@ -54,16 +86,19 @@ def _series(x, order):
     return [jnp.ones_like(x)] + [jnp.zeros_like(x)] * (order - 1)
 
 
-def _tree_jet(fun, primals: tuple, series: tuple, taylor: bool = True):
-    """``jax.experimental.jet`` for pytree arguments and results.
+def _tree_jet(fun, primals: tuple, series: tuple, arithmetic: str = "jet"):
+    """A Taylor-mode jet for pytree arguments and results, in the given ``arithmetic``
+    (module docstring).
 
     ``series[i]`` is the list of derivative terms of ``primals[i]`` (each term a pytree like
     it). Returns (primal_out, [term_1, ..., term_K]) with each term a pytree like the output.
-    ``taylor=False``: the same jet by nested forward mode along the polynomial path
+    ``"nested"``: the same jet by nested forward mode along the polynomial path
     x(u) = Σ_j x_j u^j / j! (whose derivatives at u = 0 are the given terms).
     """
     order = len(series[0])
-    if not taylor:
+    if arithmetic not in ("jet", "stacked", "nested"):
+        raise ValueError(f"unknown Taylor arithmetic {arithmetic!r}")
+    if arithmetic == "nested":
 
         def along_path(u):
             def path(x0, terms):
@@ -88,8 +123,9 @@ def _tree_jet(fun, primals: tuple, series: tuple, taylor: bool = True):
         out_tree.append(t)
         return flat
 
+    run = _stacked_taylor if arithmetic == "stacked" else _jet.jet
     with taylor_mode():
-        out, out_series = _jet.jet(flat_fun, tuple(leaves), tuple(leaf_series))
+        out, out_series = run(flat_fun, tuple(leaves), tuple(leaf_series))
     t = out_tree[0]
     return (jax.tree.unflatten(t, out),
             [jax.tree.unflatten(t, [s[j] for s in out_series]) for j in range(order)])
@@ -113,11 +149,13 @@ def _nested_jet(fun, x, order: int):
     return primal, series
 
 
-def segment_jet(manifold, phi, p0, d0, p1, d1, h, tau, order: int) -> list:
+def segment_jet(manifold, phi, p0, d0, p1, d1, h, tau, order: int,
+                arithmetic: str = "jet") -> list:
     """[s, ds/dt, ..., d^K s/dt^K] at one query of one segment (K = ``order``, static).
 
     Args: as :func:`~jaxspline._two_step.segment_point` (single points, scalar ``h`` and
-    ``tau``), plus ``order`` >= 0. Returns a list of K + 1 pytrees shaped like a point.
+    ``tau``), plus ``order`` >= 0 and the Taylor ``arithmetic`` (:func:`arithmetic`).
+    Returns a list of K + 1 pytrees shaped like a point.
     """
     if order == 0:
         return [segment_point(manifold, phi, p0, d0, p1, d1, h, tau)]
@@ -125,8 +163,8 @@ def segment_jet(manifold, phi, p0, d0, p1, d1, h, tau, order: int) -> list:
     def point(x):
         return segment_point(manifold, phi, p0, d0, p1, d1, h, x)
 
-    if manifold.taylor_mode:
-        primal, series = _tree_jet(point, (tau,), (_series(tau, order),))
+    if manifold.taylor_mode and arithmetic != "nested":
+        primal, series = _tree_jet(point, (tau,), (_series(tau, order),), arithmetic)
     else:
         primal, series = _nested_jet(point, tau, order)
     inv_h = 1.0 / h
@@ -135,7 +173,7 @@ def segment_jet(manifold, phi, p0, d0, p1, d1, h, tau, order: int) -> list:
     return [primal, *scaled]
 
 
-def covariant_derivatives(manifold, jet: list, order: int) -> list:
+def covariant_derivatives(manifold, jet: list, order: int, arithmetic: str = "jet") -> list:
     """[V_1, ..., V_J] (J = ``order``) at one point from its time jet ``[s, s', ..., s^(J)]``
     (see the module docstring), each in tangent coordinates (``manifold.tangent_shape``)."""
     if not 1 <= order <= len(jet) - 1:
@@ -154,13 +192,17 @@ def covariant_derivatives(manifold, jet: list, order: int) -> list:
     for _ in range(3, order + 1):
         n = len(a_series)  # A_j is known to order n = J − j; dA_j/dt needs one order of it
         _, g_series = _tree_jet(field, (s, a), (s_series[:n], a_series),
-                                manifold.taylor_mode)
+                                _arithmetic_of(manifold, arithmetic))
         a, a_series = g_series[0], g_series[1:]
         out.append(manifold.project(s, a))
     return out
 
 
-def velocity_derivatives(manifold, jet: list, order: int) -> list:
+def _arithmetic_of(manifold, arithmetic):
+    return arithmetic if manifold.taylor_mode else "nested"
+
+
+def velocity_derivatives(manifold, jet: list, order: int, arithmetic: str = "jet") -> list:
     """[ξ, ξ', ..., ξ^(order)] at one point from its time jet ``[s, s', ..., s^(order+1)]``:
     the velocity ξ = project(s, ṡ) in tangent coordinates and its plain time derivatives (on
     Lie groups, of the spatial or body velocity: angular acceleration, angular jerk, ...; the
@@ -171,5 +213,6 @@ def velocity_derivatives(manifold, jet: list, order: int) -> list:
     if order == 0:
         return [manifold.project(s, s_series[0])]
     xi, xi_series = _tree_jet(manifold.project, (s, s_series[0]),
-                              (s_series[:order], s_series[1:order + 1]), manifold.taylor_mode)
+                              (s_series[:order], s_series[1:order + 1]),
+                              _arithmetic_of(manifold, arithmetic))
     return [xi, *xi_series]

@@ -35,9 +35,11 @@ Conventions
 
 Cost. In R^d the exact energies are a few small matrix products. On curved manifolds the
 derivatives at every node are one Taylor-mode time jet of the segment formulas
-(jaxspline/_jets.py), whose program grows like j² in the order (nested forward mode grew like
-2^j). benchmarks/README.md ("Derivatives in closed form") gives the compile times of the
-energies, their gradients and ``tune`` per manifold and order.
+(jaxspline/_jets.py). On grids of at most ``STACKED_MAX_POINTS`` (segment, node) points the jet
+is in stacked series (jaxspline/_series.py), whose program is a small multiple of the formula's
+size at every order j, so gradients compile fast; larger grids use ``jax.experimental.jet``
+(program ~ j², faster to run). benchmarks/README.md ("Derivatives in closed form") gives the
+compile times of the energies, their gradients and ``tune`` per manifold and order.
 """
 
 from __future__ import annotations
@@ -48,7 +50,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._jets import covariant_derivatives, segment_jet
+from ._jets import arithmetic, covariant_derivatives, segment_jet
 from .manifolds._euclidean import Euclidean
 
 __all__ = [
@@ -140,10 +142,11 @@ def _covariant_sq_norm(spline, tau, order):
     p0, d0, p1, d1 = spline._frames(jnp.arange(n - 1))
     h = spline.times[1:] - spline.times[:-1]
     phi = spline.smoothing
+    how = arithmetic(man, (n - 1) * tau.shape[0])
 
     def sq_norm(p0, d0, p1, d1, h, x):
-        jet = segment_jet(man, phi, p0, d0, p1, d1, h, x, order)
-        v = covariant_derivatives(man, jet, order)[-1]
+        jet = segment_jet(man, phi, p0, d0, p1, d1, h, x, order, how)
+        v = covariant_derivatives(man, jet, order, how)[-1]
         return man.inner(jet[0], v, v)
 
     per_node = jax.vmap(sq_norm, in_axes=(None, None, None, None, None, 0))

@@ -43,7 +43,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._jets import covariant_derivatives, segment_jet
+from ._jets import arithmetic, covariant_derivatives, segment_jet
 from ._objectives import _safe_sqrt
 from .manifolds import SE3, Euclidean, Product
 from .manifolds._so3 import _skew_vee3
@@ -126,9 +126,10 @@ def _segment_peaks(spline, tau):
     p0, d0, p1, d1 = spline._frames(jnp.arange(spline.num_knots - 1))
     h = spline.times[1:] - spline.times[:-1]
     phi = spline.smoothing
+    how = arithmetic(man, (spline.num_knots - 1) * tau.shape[0])
 
     def one(p0, d0, p1, d1, h, x):
-        return _point_norms(man, segment_jet(man, phi, p0, d0, p1, d1, h, x, 2))
+        return _point_norms(man, segment_jet(man, phi, p0, d0, p1, d1, h, x, 2, how))
 
     per_node = jax.vmap(one, in_axes=(None, None, None, None, None, 0))
     sp, ac = jax.vmap(per_node, in_axes=(0, 0, 0, 0, 0, None))(p0, d0, p1, d1, h, tau)

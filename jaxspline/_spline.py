@@ -24,7 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _fast, _taylor
-from ._jets import covariant_derivatives, segment_jet, velocity_derivatives
+from ._jets import arithmetic, covariant_derivatives, segment_jet, velocity_derivatives
 from ._knots import locate
 from ._smoothing import Smoothing
 from ._smoothing import smoothing as _make_smoothing
@@ -270,7 +270,8 @@ class Spline:
         idx, tau, h = self.locate(tf)
         p0, d0, p1, d1 = self._frames(idx)
         man, phi = self.manifold, self.smoothing
-        jets = jax.vmap(lambda *a: segment_jet(man, phi, *a, order))(p0, d0, p1, d1, h, tau)
+        how = arithmetic(man, tf.size)
+        jets = jax.vmap(lambda *a: segment_jet(man, phi, *a, order, how))(p0, d0, p1, d1, h, tau)
         if self.extrapolate == "clamp":
             inside = (tf >= self.times[0]) & (tf <= self.times[-1])
 
@@ -286,7 +287,8 @@ class Spline:
         shape = t.shape
         jets = self._jet(t.reshape(-1), order)
         man = self.manifold
-        out = jax.vmap(lambda *j: covariant_derivatives(man, list(j), order)[-1])(*jets)
+        how = arithmetic(man, t.size)
+        out = jax.vmap(lambda *j: covariant_derivatives(man, list(j), order, how)[-1])(*jets)
         return jax.tree.map(lambda x: x.reshape(*shape, *x.shape[1:]), out)
 
     def _velocity_jet(self, t, order):
@@ -296,7 +298,8 @@ class Spline:
         shape = t.shape
         jets = self._jet(t.reshape(-1), order + 1)
         man = self.manifold
-        out = jax.vmap(lambda *j: velocity_derivatives(man, list(j), order))(*jets)
+        how = arithmetic(man, t.size)
+        out = jax.vmap(lambda *j: velocity_derivatives(man, list(j), order, how))(*jets)
         return [jax.tree.map(lambda x: x.reshape(*shape, *x.shape[1:]), o) for o in out]
 
     def _euclidean_derivative(self, t, order):

@@ -268,10 +268,9 @@ def _lbfgs_loop(loss, params0, steps, rtol, atol, ftol, report, settings: _LBFGS
     direction = optax.scale_by_lbfgs(memory_size=settings.memory_size)
     vdot, norm = optax.tree_utils.tree_vdot, optax.tree_utils.tree_norm
     zeros = optax.tree_utils.tree_zeros_like(params0)
-    f0, _ = jax.eval_shape(vg, params0)
-    fdt = f0.dtype
-    leaves = jax.tree.leaves(params0)
-    pdt = jnp.result_type(*leaves) if leaves else fdt
+    # The loss is carried in the parameters' dtype (no trace of the objective to find its
+    # own: that trace costs as much as the loop's).
+    pdt = fdt = jnp.result_type(*jax.tree.leaves(params0))
     inf = jnp.asarray(jnp.inf, fdt)
     nan_hist = jnp.full((steps + 1,), jnp.nan, fdt)
     carry0 = dict(
@@ -285,6 +284,7 @@ def _lbfgs_loop(loss, params0, steps, rtol, atol, ftol, report, settings: _LBFGS
     )
     if steps == 0:
         f, g = vg(params0)
+        f = f.astype(fdt)
         gn = norm(g)
         ok = gn <= _threshold(rtol, atol, f, gn, params0)
         carry0.update(f=f, g=g, loss=nan_hist.at[0].set(f), gnorm=nan_hist.at[0].set(gn),
@@ -294,6 +294,7 @@ def _lbfgs_loop(loss, params0, steps, rtol, atol, ftol, report, settings: _LBFGS
     def body(c):
         xt = jax.tree.map(lambda x, d: x + c["alpha"] * d, c["x"], c["d"])
         ft, gt = vg(xt)
+        ft = ft.astype(fdt)
         finite = jnp.isfinite(ft) & _all_finite(gt)
         gtd = vdot(gt, c["d"])
         started = c["started"]

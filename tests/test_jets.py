@@ -15,6 +15,9 @@ on 2 cores).
   spatial velocity V_{j+1} = d/dt V_j + ½ V_j × ω, with body velocity
   V_{j+1} = d/dt V_j + ½ ω × V_j, on spheres V_{j+1} = d/dt V_j + ⟨V_j, ṡ⟩ s, in R^d
   V_j = s^(j). To 1e-10 relative.
+* The two Taylor arithmetics (jaxspline/_jets.py: stacked series up to STACKED_MAX_POINTS
+  points, jax.experimental.jet above) give the same jets, covariant derivatives and energy
+  gradients to 1e-12 relative, on random data and at the edge inputs.
 * Energies on the (segment, τ) grid equal the quadrature of ``covariant_derivative`` at the
   same real times (knot search path) to 1e-12, and the gradient of the SO3 jerk energy equals
   central finite differences to 1e-6 relative.
@@ -29,6 +32,7 @@ import pytest
 from helpers import MANIFOLDS, assert_close, random_spline
 
 import jaxspline as js
+from jaxspline import _jets
 from jaxspline._objectives import _gauss_legendre
 from jaxspline.manifolds import SO3, Euclidean, Sphere
 
@@ -193,3 +197,88 @@ def test_jerk_energy_gradient_matches_finite_differences():
     eps = 1e-5
     numeric = (float(f(eps)) - float(f(-eps))) / (2 * eps)
     assert abs(analytic - numeric) <= 1e-6 * max(1.0, abs(numeric)), (analytic, numeric)
+
+
+# --- the two Taylor arithmetics -----------------------------------------------------------------
+
+
+@functools.partial(jax.jit, static_argnums=(1, 2))
+def _segment_jets(s, order, how):
+    """Time jets and covariant derivatives at 7 nodes of every segment, in arithmetic ``how``
+    (jaxspline/_jets.py: "stacked" or "jet")."""
+    man = s.manifold
+    p0, d0, p1, d1 = s._frames(jnp.arange(s.num_knots - 1))
+    h = s.times[1:] - s.times[:-1]
+    tau = jnp.linspace(0.0, 1.0, 7)
+
+    def one(p0, d0, p1, d1, h, x):
+        jet = _jets.segment_jet(man, s.smoothing, p0, d0, p1, d1, h, x, order, how)
+        return jet, _jets.covariant_derivatives(man, jet, order, how)
+
+    per_node = jax.vmap(one, in_axes=(None, None, None, None, None, 0))
+    return jax.vmap(per_node, in_axes=(0, 0, 0, 0, 0, None))(p0, d0, p1, d1, h, tau)
+
+
+@pytest.mark.parametrize("name", ["SO3", "SO3_quat_body", "SE3", "S2", "SO3xR3"])
+def test_stacked_arithmetic_equals_jet(name):
+    """The stacked series (jaxspline/_series.py) and jax.experimental.jet give the same jets
+    and covariant derivatives (orders 1–3; order 4 on SO3) to 1e-12 relative to
+    max(1, |jet|)."""
+    s = random_spline(MANIFOLDS[name], 9, n=4, k=1, m=3)
+    order = 4 if name == "SO3" else 3
+    assert_close(_segment_jets(s, order, "stacked"), _segment_jets(s, order, "jet"), 1e-12)
+
+
+@pytest.mark.parametrize("case", list(_edge_splines()))
+def test_stacked_arithmetic_at_edge_inputs(case):
+    s = _edge_splines()[case]
+    assert_close(_segment_jets(s, 3, "stacked"), _segment_jets(s, 3, "jet"), 1e-12)
+
+
+def test_stacked_energy_gradient_equals_jet():
+    """Gradients of the jerk energy w.r.t. times and velocities agree between the
+    arithmetics (the 512-point threshold switched by hand) to 1e-12 relative."""
+    s = random_spline(MANIFOLDS["SO3xR3"], 10, n=4, k=1, m=2)
+
+    def grad(limit):
+        old = _jets.STACKED_MAX_POINTS
+        _jets.STACKED_MAX_POINTS = limit
+        try:
+            return jax.jit(jax.grad(lambda sp: js.energy(sp, 3)))(s)
+        finally:
+            _jets.STACKED_MAX_POINTS = old
+
+    stacked, jet = grad(10**9), grad(0)
+    pairs = ((stacked.times, jet.times), (stacked.velocities, jet.velocities))
+    for a, b in pairs:
+        assert_close(a, b, 1e-12)
+    # Two programs ran (equal to rounding, not bit for bit), not one cached twice.
+    assert any(np.any(np.asarray(a) != np.asarray(b)) for a, b in pairs)
+
+
+def _every_rule(x):
+    """A function through every rule of jaxspline/_series.py that the segment formulas use,
+    and a few more (rem, clip, maximum, negative powers, matrix products, pad)."""
+    a = jnp.sin(x) * jnp.cos(2 * x) / (1.5 + x * x)
+    b = jnp.sqrt(2.0 + x) + jax.lax.rsqrt(3.0 + x) + jnp.log(2.0 + x) + jnp.exp(x) ** 3
+    c = jnp.arctan2(x + 0.3, 1.0 - x) + jnp.remainder(5 * x, 2.0) + jnp.abs(x - 0.1)
+    d = jnp.maximum(x, 0.2) + jnp.clip(x, -1, 0.5) + x**-2 + jnp.where(x > 0, x**2, -x)
+    m = jnp.array([[x, 2 * x], [1.0, x * x]])
+    e = (m @ m)[0, 1] + jnp.concatenate([m.ravel(), jnp.zeros(2)]).sum() + jnp.pad(m, 1)[1, 1]
+    return [a, b, c, d, e]
+
+
+def test_stacked_series_rules_equal_jet():
+    """Each primitive rule of the stacked series against jax.experimental.jet, orders 1–4, to
+    1e-12 relative to max(1, |jet term|)."""
+    from jax.experimental import jet
+
+    from jaxspline._series import taylor
+
+    series = [1.0, 0.3, -0.2, 0.1]
+    (want0, want), (got0, got) = (f(_every_rule, (0.37,), (series,))
+                                  for f in (jet.jet, taylor))
+    assert_close(got0, want0, 1e-12)
+    for a, b in zip(got, want, strict=True):
+        for x, y in zip(a, b, strict=True):
+            assert_close(x, y, 1e-12)

@@ -247,8 +247,8 @@ def _manifold_problem(man, seed=11, n=5):
 
 
 @pytest.mark.parametrize(("name", "objective"), [
-    ("SO3", "acceleration"), ("SO3", "jerk"), ("SE3", "acceleration"), ("S2", "acceleration"),
-    ("SO3xR3", "jerk"),
+    (name, objective) for name in ("SO3", "SE3", "S2", "SO3xR3")
+    for objective in ("acceleration", "jerk")
 ])
 def test_manifold_tuning(name, objective):
     """Velocities + knot times, 8 L-BFGS steps for a covariant energy on a curved manifold:
