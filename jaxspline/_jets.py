@@ -149,6 +149,11 @@ def _nested_jet(fun, x, order: int):
     return primal, series
 
 
+def _arithmetic_of(manifold, arithmetic):
+    """``arithmetic``, or ``"nested"`` for formulas without Taylor rules."""
+    return arithmetic if manifold.taylor_mode else "nested"
+
+
 def segment_jet(manifold, phi, p0, d0, p1, d1, h, tau, order: int,
                 arithmetic: str = "jet") -> list:
     """[s, ds/dt, ..., d^K s/dt^K] at one query of one segment (K = ``order``, static).
@@ -163,8 +168,9 @@ def segment_jet(manifold, phi, p0, d0, p1, d1, h, tau, order: int,
     def point(x):
         return segment_point(manifold, phi, p0, d0, p1, d1, h, x)
 
-    if manifold.taylor_mode and arithmetic != "nested":
-        primal, series = _tree_jet(point, (tau,), (_series(tau, order),), arithmetic)
+    how = _arithmetic_of(manifold, arithmetic)
+    if how != "nested":
+        primal, series = _tree_jet(point, (tau,), (_series(tau, order),), how)
     else:
         primal, series = _nested_jet(point, tau, order)
     inv_h = 1.0 / h
@@ -196,10 +202,6 @@ def covariant_derivatives(manifold, jet: list, order: int, arithmetic: str = "je
         a, a_series = g_series[0], g_series[1:]
         out.append(manifold.project(s, a))
     return out
-
-
-def _arithmetic_of(manifold, arithmetic):
-    return arithmetic if manifold.taylor_mode else "nested"
 
 
 def velocity_derivatives(manifold, jet: list, order: int, arithmetic: str = "jet") -> list:

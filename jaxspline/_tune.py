@@ -270,21 +270,21 @@ def _lbfgs_loop(loss, params0, steps, rtol, atol, ftol, report, settings: _LBFGS
     zeros = optax.tree_utils.tree_zeros_like(params0)
     # The loss is carried in the parameters' dtype (no trace of the objective to find its
     # own: that trace costs as much as the loop's).
-    pdt = fdt = jnp.result_type(*jax.tree.leaves(params0))
-    inf = jnp.asarray(jnp.inf, fdt)
-    nan_hist = jnp.full((steps + 1,), jnp.nan, fdt)
+    pdt = jnp.result_type(*jax.tree.leaves(params0))
+    inf = jnp.asarray(jnp.inf, pdt)
+    nan_hist = jnp.full((steps + 1,), jnp.nan, pdt)
     carry0 = dict(
-        x=params0, f=inf, g=zeros, d=zeros, gd=jnp.zeros((), fdt),
+        x=params0, f=inf, g=zeros, d=zeros, gd=jnp.zeros((), pdt),
         lb=direction.init(params0),
         alpha=jnp.zeros((), pdt), lo=jnp.zeros((), pdt), hi=jnp.asarray(jnp.inf, pdt),
         ls=jnp.zeros((), jnp.int32), k=jnp.zeros((), jnp.int32),
         started=jnp.zeros((), bool), done=jnp.asarray(steps == 0),
-        status=jnp.zeros((), jnp.int32), df=inf, threshold=jnp.zeros((), fdt),
+        status=jnp.zeros((), jnp.int32), df=inf, threshold=jnp.zeros((), pdt),
         loss=nan_hist, gnorm=nan_hist,
     )
     if steps == 0:
         f, g = vg(params0)
-        f = f.astype(fdt)
+        f = f.astype(pdt)
         gn = norm(g)
         ok = gn <= _threshold(rtol, atol, f, gn, params0)
         carry0.update(f=f, g=g, loss=nan_hist.at[0].set(f), gnorm=nan_hist.at[0].set(gn),
@@ -294,13 +294,13 @@ def _lbfgs_loop(loss, params0, steps, rtol, atol, ftol, report, settings: _LBFGS
     def body(c):
         xt = jax.tree.map(lambda x, d: x + c["alpha"] * d, c["x"], c["d"])
         ft, gt = vg(xt)
-        ft = ft.astype(fdt)
+        ft = ft.astype(pdt)
         finite = jnp.isfinite(ft) & _all_finite(gt)
         gtd = vdot(gt, c["d"])
         started = c["started"]
         # Armijo, or near the roundoff floor the approximate-Wolfe decrease test of Hager &
         # Zhang (2005): f(x+αd) <= f + ε|f| and ∇f(x+αd)·d <= (2 c1 − 1) ∇f·d.
-        eps_f = 100.0 * jnp.finfo(fdt).eps * jnp.abs(c["f"])
+        eps_f = 100.0 * jnp.finfo(pdt).eps * jnp.abs(c["f"])
         armijo = finite & (
             (ft <= c["f"] + settings.c1 * c["alpha"] * c["gd"])
             | ((ft <= c["f"] + eps_f) & (gtd <= (2.0 * settings.c1 - 1.0) * c["gd"]))
