@@ -6,26 +6,25 @@ and rev, eps = 1e-5, atol = rtol = 1e-5) with respect to points, velocities, kno
 parameters.
 
 Compile budget: every function is jitted (the objectives are stacked into one vector-valued
-function per manifold). On curved manifolds the programs are large: every objective is a
-time jet of the segment formulas (jaxspline/_jets.py), and ``check_grads`` compiles its jvp
-and vjp too (tens of seconds per manifold on 2 CPU cores). So the default run checks
-gradients of every objective on R^d and on Product(Euclidean) (which takes the generic
-manifold code path: time jets, ``project``, ``inner``), and the Sphere(2), SO3 and SE3 checks
-run with ``JAXSPLINE_SLOW_TESTS=1``; tests/test_tune.py tunes SO3, SE3, S^2 and SO3 x R^3 in
-the default run, and tests/test_jets.py checks the jerk energy's gradient on SO3 against
-finite differences.
+function per manifold). On R^d and Product(Euclidean) (the generic manifold code path: time
+jets, ``project``, ``inner``) gradients are checked in both modes (``check_grads``). On Sphere(2),
+SO3 and SE3 the programs are large (every objective is a time jet of the segment formulas), so
+only reverse mode, the one ``jax.grad`` and ``js.tune`` use, is checked there, against central
+finite differences in one random direction (``jax.test_util.check_vjp``), with the values and
+the vjp from one compiled program (``_vjp_check``); the covariant jerk's gradient on SO3 is
+checked in tests/test_jets.py.
 """
 
 from __future__ import annotations
 
 import doctest
-import os
+import functools
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from jax.test_util import check_grads
+from jax.test_util import check_grads, check_vjp
 
 import jaxspline as js
 import jaxspline.manifolds as jm
@@ -43,23 +42,15 @@ def _euclidean(seed=0, n=5, d=3, m=2, k=1):
     return js.interpolate(_times(rng, n), rng.normal(size=(n, d)), *derivs, m=m)
 
 
-slow = pytest.mark.skipif(
-    not os.environ.get("JAXSPLINE_SLOW_TESTS"),
-    reason="compiles second/third-order manifold gradients (minutes); JAXSPLINE_SLOW_TESTS=1",
-)
-
-
 def _manifold_cases():
-    """pytest params (manifold) for the gradient checks: fast ones, then slow ones."""
+    """pytest params (manifold) for the gradient checks."""
     cases = [
         pytest.param(js.Euclidean(2), id="R2"),
         pytest.param(jm.Product(js.Euclidean(2)), id="Product(R2)"),
-        pytest.param(jm.Sphere(2), id="S2", marks=slow),
+        pytest.param(jm.Sphere(2), id="S2"),
     ]
     for name in ("SO3", "SE3"):
-        cls = getattr(jm, name, None)
-        if cls is not None:
-            cases.append(pytest.param(cls(), id=name, marks=slow))
+        cases.append(pytest.param(getattr(jm, name)(), id=name))
     return cases
 
 
@@ -256,7 +247,6 @@ def _parameterized(spline):
     def tangent(p, u):
         return man.project(p, man.to_ambient(p, u))
 
-    @jax.jit
     def f(args):
         points = jax.vmap(lambda p, d: man.exp(p, tangent(p, d)))(p0, args["points"])
         vel = jax.vmap(tangent)(points, args["velocities"])
@@ -273,16 +263,38 @@ def _parameterized(spline):
     return f, args
 
 
+def _vjp_check(forward, args, **tol):
+    """``check_vjp`` at ``args`` with the values and the vjp from ONE compiled program
+    ``forward = jax.jit(lambda a: jax.vjp(f, a))`` (under jit the vjp is returned as a pytree);
+    the finite differences reuse it."""
+    backward = jax.jit(lambda vjp_fn, ct: vjp_fn(ct))
+
+    def f_vjp(a):
+        out, vjp_fn = forward(a)
+        return out, functools.partial(backward, vjp_fn)
+
+    check_vjp(lambda a: forward(a)[0], f_vjp, (args,), **tol)
+
+
 @pytest.mark.parametrize("man", _manifold_cases())
 def test_gradients(man):
-    """check_grads (order 1, fwd + rev) of every objective w.r.t. points, velocities, knot
-    times and φ parameters, jointly (the fwd check compares each objective's directional
-    derivative separately)."""
+    """Gradients of every objective w.r.t. points, velocities, knot times and φ parameters,
+    jointly, against central finite differences (eps = 1e-5, atol = rtol = 1e-5): both modes
+    (``check_grads``, whose fwd check compares each objective's directional derivative
+    separately) on the flat spaces, reverse mode on the curved ones (see the module
+    docstring)."""
     f, args = _parameterized(_on_manifold(man))
-    values = np.asarray(f(args))
+    flat = isinstance(man, js.Euclidean | jm.Product)
+    f_jit = jax.jit(f)
+    forward = jax.jit(lambda a: jax.vjp(f, a))
+    values = np.asarray(f_jit(args) if flat else forward(args)[0])
     assert np.all(np.isfinite(values))
     assert values[-2] > 0  # the acceleration-limit penalty is active
-    check_grads(f, (args,), order=1, modes=("fwd", "rev"), eps=1e-5, atol=1e-5, rtol=1e-5)
+    tol = dict(eps=1e-5, atol=1e-5, rtol=1e-5)
+    if flat:
+        check_grads(f_jit, (args,), order=1, modes=("fwd", "rev"), **tol)
+    else:
+        _vjp_check(forward, args, **tol)
 
 
 def test_batched_objectives_vmap():

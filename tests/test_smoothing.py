@@ -119,18 +119,26 @@ def test_learnable_family(m):
     ref = np.zeros_like(c)
     ref[: 2 * m + 2] = js.smoothing(m).coefficients
     np.testing.assert_allclose(c, ref, rtol=0, atol=1e-12 * np.abs(ref).max())
-    # any parameters: conditions (4) exactly (to rounding) and monotone
+    # any parameters: conditions (4) to rounding, and monotone. At τ = 0 the j-th derivative
+    # is j! c_j, exactly 0. At τ = 1 it is Σ_i c_i i!/(i − j)!, whose rounding error is
+    # bounded by eps · Σ_i |c_i| i!/(i − j)! (the sum's condition number; measured <= 0.67 of
+    # it for these parameters, m <= 4); asserted at 4 times that. The reflection
+    # ψ(σ) = 1 − φ(1 − σ), which the engine uses for the right end, meets them at σ = 0
+    # exactly.
+    eps = np.finfo(np.float64).eps
     key = jax.random.PRNGKey(m)
     for params in jax.random.normal(key, (5, 3)):
         phi = js.learnable_smoothing(m, params)
-        scale = float(np.abs(phi.coefficients).sum())
-        tol = 1e-13 * scale * (2 * m + 6) ** (m + 1)
-        assert abs(float(phi(0.0))) <= tol and abs(float(phi(1.0)) - 1) <= tol
-        for j in range(1, m + 1):
-            assert abs(float(phi(0.0, order=j))) <= tol
-            assert abs(float(phi(1.0, order=j))) <= tol
+        c = np.abs(np.asarray(phi.coefficients))
+        for j in range(m + 1):
+            falling = np.array([math.perm(i, j) for i in range(c.size)], float)
+            tol = 4 * eps * float(c @ falling)
+            assert float(phi(0.0, order=j)) == 0.0
+            assert float(phi.reflected(0.0, order=j)) == 0.0
+            assert abs(float(phi(1.0, order=j)) - (j == 0)) <= tol, (j, tol)
         tau = jnp.linspace(0, 1, 101)
-        assert np.all(np.asarray(phi(tau, order=1)) >= -tol)
+        slope = np.asarray(phi(tau, order=1))
+        assert np.all(slope >= -4 * eps * float(c @ np.arange(c.size)))
     # gradients with respect to the parameters are finite
     g = jax.grad(lambda p: js.learnable_smoothing(m, p)(0.3))(jnp.array([1.0, 0.3, -0.2]))
     assert np.all(np.isfinite(g))
