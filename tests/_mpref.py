@@ -180,10 +180,21 @@ class Reference:
             return _mat(self.hat(v))
         return _vec(v)
 
-    def segment_point(self, p0, v0, p1, v1, h, tau):
+    def _components(self, p0, v0, p1, v1, h, tau):
         tau, h = mp.mpf(tau), mp.mpf(float(h))
         l = self._exp(self._point(p0), (tau * h) * self._tangent(v0))
         r = self._exp(self._point(p1), ((tau - 1) * h) * self._tangent(v1))
+        return l, r, tau
+
+    def components(self, p0, v0, p1, v1, h, tau):
+        """(l(τ), r(τ)): the two Taylor components of one segment, float64 numpy (2-d; rotation
+        matrices for quaternions; (d, 1) columns for vectors). Their geodesic angle and the
+        data sizes set the conditioning κ the edge matrix holds the spline to."""
+        l, r, _ = self._components(p0, v0, p1, v1, h, tau)
+        return _to_np(l), _to_np(r)
+
+    def segment_point(self, p0, v0, p1, v1, h, tau):
+        l, r, tau = self._components(p0, v0, p1, v1, h, tau)
         return _to_np(self._geodesic(l, r, phi2(tau)))
 
     def __call__(self, times, points, vel, t):
@@ -193,3 +204,70 @@ class Reference:
         h = times[i + 1] - times[i]
         tau = (mp.mpf(float(t)) - mp.mpf(float(times[i]))) / mp.mpf(float(h))
         return self.segment_point(points[i], vel[i], points[i + 1], vel[i + 1], h, tau)
+
+
+# --- single maps and their Jacobians (tests/test_lie_groups.py, the float64 Taylor switches) --
+# The same closed forms as above (Rodrigues, the V matrix, the atan2 angle), plus the unit
+# quaternion, for one input of float64 numbers; Jacobians by central differences in mpmath
+# (step 1e-15 at 40 digits: truncation ~1e-31, rounding ~1e-25 relative, far below float64).
+
+
+def quaternion_exp(w):
+    """(cos(θ/2), sin(θ/2) ω/θ) of a 3-vector ω (an mp.matrix), as a 4-vector."""
+    th = mp.sqrt(w[0] ** 2 + w[1] ** 2 + w[2] ** 2)
+    s = mp.sin(th / 2) / th if th != 0 else mp.mpf(1) / 2
+    return mp.matrix([mp.cos(th / 2), s * w[0], s * w[1], s * w[2]])
+
+
+def quaternion_log(q):
+    """ω = 2 atan2(‖v‖, w) v/‖v‖ of q = (w, v) flipped to w >= 0 (any nonzero scale)."""
+    if q[0] < 0:
+        q = -q
+    s = mp.sqrt(q[1] ** 2 + q[2] ** 2 + q[3] ** 2)
+    return (2 * mp.atan2(s, q[0]) / s) * mp.matrix([q[1], q[2], q[3]])
+
+
+def so3_exp(w):
+    """Rodrigues' rotation matrix of a 3-vector ω."""
+    return _so3_exp(w)
+
+
+def so3_log(r):
+    """vee(log r) of a 3x3 mp.matrix (skew part and an atan2 angle)."""
+    return _so3_log(r)
+
+
+def se3_exp(xi):
+    """The 4x4 pose exp(hat ξ) of a twist ξ = (ω, v) (6-vector): (R, V v)."""
+    w = mp.matrix([xi[0], xi[1], xi[2]])
+    return _se3_matrix(_so3_exp(w), _so3_v(w) * mp.matrix([xi[3], xi[4], xi[5]]), 1)
+
+
+def se3_log(g):
+    """The twist (ω, V⁻¹ t) of a 4x4 pose g, as a 6-vector."""
+    a = _se3_log(g)
+    return mp.matrix([a[2, 1], a[0, 2], a[1, 0], a[0, 3], a[1, 3], a[2, 3]])
+
+
+def flat(a):
+    """An mp.matrix (any shape) as a list of its entries, row-major."""
+    return [a[i, j] for i in range(a.rows) for j in range(a.cols)]
+
+
+def jacobian(f, x, h="1e-15"):
+    """∂f/∂x by central differences: f maps an mp.matrix column x to an mp.matrix; the result
+    is a float64 array of shape (f's entries, len(x))."""
+    h = mp.mpf(h)
+    cols = []
+    for j in range(x.rows):
+        e = mp.zeros(x.rows, 1)
+        e[j] = h
+        cols.append([(a - b) / (2 * h) for a, b in zip(flat(f(x + e)), flat(f(x - e)),
+                                                        strict=True)])
+    return np.array([[float(c[i]) for c in cols] for i in range(len(cols[0]))])
+
+
+def to_np(a):
+    """An mp.matrix as a float64 array (a column as a 1-D array)."""
+    out = _to_np(a)
+    return out[:, 0] if a.cols == 1 else out

@@ -1,16 +1,23 @@
 """The evaluation layer (jaxspline._fast, jaxspline._knots): blocks, super-blocks, grids and
-chunks give the values of the row layout (``spline(t, layout="rows")``).
+chunks give the spline's values.
 
-The knot search is checked against ``searchsorted`` on its own, so the reference shares only
-the manifold's formulas with what it checks (tests/test_layouts.py compares the layouts on
-every manifold). float64; every comparison is to 1e-12 relative to max(1, max |value|)
-unless stated.
+SO3 (matrices and quaternions, both conventions), spheres and SO3 × R^3 are checked against
+:func:`independent`, the paper's formulas written here with scipy's ``Rotation``, great
+circles and φ_m in exact rationals (no jaxspline code); R^d against the row layout
+(``spline(t, layout="rows")``; tests/test_layouts.py compares the layouts on every
+manifold). The knot search is checked against ``searchsorted`` on its own. float64;
+comparisons are relative to max(1, max |value|): ``TOL = 1e-12`` against the row layout,
+``INDEP`` and the others below against the independent reference.
 """
+
+import math
+from fractions import Fraction
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 import jaxspline as js
 from jaxspline import _fast, _numerics
@@ -18,6 +25,11 @@ from jaxspline._knots import segment_index
 from jaxspline.manifolds import SO3, Euclidean, Product, Sphere
 
 TOL = 1e-12
+# Against the independent reference (measured worst in parentheses; the bounds are 3-6 times
+# that): queries within the knots 1e-14 (1.7e-15); uniform grids 5e-14 (1.2e-14: the reference
+# reads the grid's rounded times t = t_i + j h/M, the grid uses τ = j/M exactly); queries half
+# a segment beyond the ends, m <= 3, 3e-13 (3.7e-14: φ and the angles grow out there).
+INDEP, INDEP_GRID, INDEP_OUT = 1e-14, 5e-14, 3e-13
 
 
 def reference(spline, t):
@@ -59,6 +71,113 @@ def so3_spline(seed, n=9, k=1, m=2, representation="quaternion", convention="spa
     q = man.random_point(jax.random.key(seed), (n,))
     derivs = [0.7 * rng.normal(size=(n, 3)) for _ in range(k)]
     return js.interpolate(times, q, *derivs, m=m, manifold=man), rng
+
+
+# --- an independent reference: the paper's formulas in numpy and scipy ---
+def phi_coefficients(m):
+    """φ_m of Lemma 3.2, eq. (9): γ Σ_i (−1)^i C(m, i) τ^{m+1+i}/(m+1+i), γ = (2m+1)!/(m!)²,
+    as exact (power, coefficient) pairs (m = 2: 10τ³ − 15τ⁴ + 6τ⁵, as the paper lists)."""
+    gamma = Fraction(math.factorial(2 * m + 1), math.factorial(m) ** 2)
+    return [(m + 1 + i, gamma * (-1) ** i * math.comb(m, i) / (m + 1 + i)) for i in range(m + 1)]
+
+
+def segments(spline, t):
+    """Per query (flattened): the segment i (``searchsorted``), t − t_i, t − t_{i+1} and φ_m(τ)
+    with τ = (t − t_i)/(t_{i+1} − t_i), evaluated exactly in rationals and rounded once."""
+    times = np.asarray(spline.times, np.float64)
+    t = np.asarray(t, np.float64).ravel()
+    if spline.extrapolate == "clamp":
+        t = np.clip(t, times[0], times[-1])
+    i = np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 2)
+    coef = phi_coefficients(spline.m)
+    phi = np.empty(len(t))
+    for n, (x, j) in enumerate(zip(t, i, strict=True)):
+        tau = (Fraction(x) - Fraction(times[j])) / (Fraction(times[j + 1]) - Fraction(times[j]))
+        phi[n] = float(sum(c * tau**p for p, c in coef))
+    return i, t - times[i], t - times[i + 1], phi
+
+
+def so3_argument(derivs, m, spatial, dt):
+    """The algebra argument A(dt) of a k-frame's component, k ≤ 2: dt ξ (eq. 15); for k = 2,
+    + dt² ξ'/2, and for m ≥ 3 (the frame extended by ξ'' = 0) + dt³ a₃ with
+    a₃ = ∓[ξ, ξ']/12 (spatial: Ȧ = dexp_A⁻¹ ξ = ξ − [A, ξ]/2 + ...; body: + [A, ξ]/2),
+    [x, y] = x × y on so(3)."""
+    dt = dt[:, None]
+    arg = dt * derivs[0]
+    if len(derivs) == 2:
+        assert m <= 3
+        arg = arg + dt**2 / 2 * derivs[1]
+        if m == 3:
+            arg = arg + (-1 if spatial else 1) * dt**3 / 12 * np.cross(derivs[0], derivs[1])
+    assert len(derivs) <= 2
+    return arg
+
+
+def factor_reference(man, points, derivs, m, seg):
+    """s = geodesic(l, r, φ) for one manifold, with scipy and closed forms only: R^d: Taylor
+    polynomials blended by φ (eq. 6); SO3: ``Rotation`` (eq. 15–17: l = e^{A(dt)} p,
+    s = e^{φ log(r l⁻¹)} l; body: p e^{A}, l e^{φ log(l⁻¹ r)}); S^d: great circles
+    (Exp_p(u) = cos‖u‖ p + sin‖u‖ u/‖u‖, s = cos(φθ) l + sin(φθ) e, θ = atan2(‖r − ⟨l, r⟩l‖,
+    ⟨l, r⟩), e the unit direction of r − ⟨l, r⟩l; eq. 29–33)."""
+    i, dt0, dt1, phi = seg
+    p = np.asarray(points, np.float64)
+    d = [np.asarray(x, np.float64) for x in derivs]
+    if isinstance(man, Euclidean):
+        def comp(j, dt):
+            return p[j] + sum(dt[:, None] ** (q + 1) / math.factorial(q + 1) * x[j]
+                              for q, x in enumerate(d))
+        left, right = comp(i, dt0), comp(i + 1, dt1)
+        return (1 - phi[:, None]) * left + phi[:, None] * right
+    if isinstance(man, Sphere):
+        assert len(d) == 1
+
+        def exp(x, u):
+            nu = np.linalg.norm(u, axis=1, keepdims=True)
+            return np.cos(nu) * x + np.sinc(nu / np.pi) * u
+
+        left, right = exp(p[i], dt0[:, None] * d[0][i]), exp(p[i + 1], dt1[:, None] * d[0][i + 1])
+        c = np.sum(left * right, axis=1, keepdims=True)
+        perp = right - c * left
+        norm = np.linalg.norm(perp, axis=1, keepdims=True)
+        angle = phi[:, None] * np.arctan2(norm, c)
+        return np.cos(angle) * left + np.sin(angle) * perp / norm
+    assert isinstance(man, SO3)
+    quat, spatial = man.representation == "quaternion", man.convention == "spatial"
+    rot = Rotation.from_quat(p[:, [1, 2, 3, 0]]) if quat else Rotation.from_matrix(p)
+    e0 = Rotation.from_rotvec(so3_argument([x[i] for x in d], m, spatial, dt0))
+    e1 = Rotation.from_rotvec(so3_argument([x[i + 1] for x in d], m, spatial, dt1))
+    if spatial:
+        left, right = e0 * rot[i], e1 * rot[i + 1]
+        out = Rotation.from_rotvec(phi[:, None] * (right * left.inv()).as_rotvec()) * left
+    else:
+        left, right = rot[i] * e0, rot[i + 1] * e1
+        out = left * Rotation.from_rotvec(phi[:, None] * (left.inv() * right).as_rotvec())
+    return out.as_quat()[:, [3, 0, 1, 2]] if quat else out.as_matrix()
+
+
+def independent(spline, t):
+    """The spline's value at t from the paper's formulas (:func:`factor_reference`), no
+    jaxspline code: knot search by ``searchsorted``, φ_m exact; shape ``t.shape + point``."""
+    shape = np.shape(t)
+    seg = segments(spline, t)
+    man, m = spline.manifold, spline.m
+    if isinstance(man, Product):
+        derivs = list(zip(*spline.derivatives, strict=True))
+        out = tuple(factor_reference(f, p, d, m, seg)
+                    for f, p, d in zip(man.factors, spline.points, derivs, strict=True))
+    else:
+        out = factor_reference(man, spline.points, spline.derivatives, m, seg)
+    return jax.tree.map(lambda x: x.reshape(*shape, *x.shape[1:]), out)
+
+
+def ref_err(got, want, manifold):
+    """rel_err, with quaternions compared as rotations (q ~ −q: the sign of ``want`` aligned to
+    ``got`` per query)."""
+    if isinstance(manifold, SO3) and manifold.representation == "quaternion":
+        got = np.asarray(got)
+        flip = np.sum(got * want, axis=-1, keepdims=True) < 0
+        want = np.where(flip, -want, want)
+    return rel_err(got, want)
 
 
 # --- knot search ---
@@ -134,13 +253,13 @@ def test_so3_fast_matches_engine(representation, convention, k, m):
     s, rng = so3_spline(k + 7 * m, k=k, m=m, representation=representation,
                         convention=convention)
     t = queries(rng, np.asarray(s.times), outside=False)
-    want = reference(s, t)
-    assert rel_err(s(t), want) < TOL
-    assert rel_err(js.evaluate_chunked(s, t, chunk=1000), want) < TOL
-    # Outside [t_0, t_{n-1}] φ(τ) grows like |τ|^(2m+1) (2e8 at m = 4, half a segment out) and
-    # scales the geodesic's angle, so rounding differences of order eps are amplified by it.
+    want = independent(s, t)  # k = 2 (m = 3): A = dt ξ + dt² ξ'/2 ∓ dt³ ξ × ξ'/12
+    assert ref_err(s(t), want, s.manifold) < INDEP
+    assert ref_err(js.evaluate_chunked(s, t, chunk=1000), want, s.manifold) < INDEP
+    # Outside [t_0, t_{n-1}] φ(τ) grows like |τ|^(2m+1) and scales the geodesic's angle,
+    # which amplifies rounding: measured 4.8e-11 at m = 4 (bound 5e-10), 1.9e-15 at m <= 3.
     out = np.concatenate([np.asarray(s.times[:1]) - 0.5, np.asarray(s.times[-1:]) + 0.5])
-    assert rel_err(s(out), reference(s, out)) < 1e-8
+    assert ref_err(s(out), independent(s, out), s.manifold) < (5e-10 if m == 4 else INDEP_OUT)
 
 
 def test_sphere_and_product_chunked():
@@ -152,13 +271,13 @@ def test_sphere_and_product_chunked():
     v = jax.vmap(lambda key, x: sphere.random_tangent(key, x, 0.5))(
         jax.random.split(jax.random.key(1), n), p)
     s = js.interpolate(times, p, v, m=3, manifold=sphere)
-    t = queries(rng, times)
-    assert rel_err(s(t), reference(s, t)) < TOL
+    t = queries(rng, times)  # half a segment beyond the ends included
+    assert rel_err(s(t), independent(s, t)) < INDEP_OUT
     prod = Product(SO3(), Euclidean(3))
     pts = (SO3().random_point(jax.random.key(2), (n,)), jnp.asarray(rng.normal(size=(n, 3))))
     vel = (jnp.asarray(rng.normal(size=(n, 3))), jnp.asarray(rng.normal(size=(n, 3))))
     s = js.interpolate(times, pts, vel, m=2, manifold=prod)
-    assert rel_err(js.evaluate_chunked(s, t, chunk=500), reference(s, t)) < TOL
+    assert rel_err(js.evaluate_chunked(s, t, chunk=500), independent(s, t)) < INDEP_OUT
 
 
 def test_query_shapes_blocks_and_empty():
@@ -178,9 +297,9 @@ def test_so3_super_blocks(representation):
     s, rng = so3_spline(12, n=20, representation=representation)
     size = _fast.SUPER * _fast.BLOCK + 123  # two super-blocks, the second shifted back
     t = rng.uniform(float(s.times[0]), float(s.times[-1]), size)
-    assert rel_err(s(t), reference(s, t)) < TOL
+    assert ref_err(s(t), independent(s, t), s.manifold) < INDEP
     grid = _fast.sample_value(s, 50, True, block=200)  # several row blocks, column buffers
-    assert rel_err(grid, reference(s, js.uniform_times(s, 50))) < TOL
+    assert ref_err(grid, independent(s, js.uniform_times(s, 50)), s.manifold) < INDEP_GRID
 
 
 def test_gradients_match_engine():
@@ -214,7 +333,9 @@ def test_float32_is_finite_and_close():
     got = s32(t)
     assert got.dtype == jnp.float32 and np.all(np.isfinite(np.asarray(got)))
     s64 = jax.tree.map(lambda x: x.astype(jnp.float64), s32)  # the same (rounded) data
-    assert rel_err(got, reference(s64, t.astype(np.float64))) < 1e-4  # float32 rounding
+    # float32 rounding: 16 float32 eps (measured 2.4e-7, 2 eps)
+    want = independent(s64, t.astype(np.float64))
+    assert ref_err(got, want, s.manifold) < 16 * np.finfo(np.float32).eps
 
 
 # --- uniform grids ---
@@ -236,10 +357,12 @@ def test_sample_uniform_matches_engine(maker, endpoint):
     n = s.num_knots
     assert t.shape == ((n - 1) * num + endpoint,)
     got = js.sample_uniform(s, num, endpoint)
-    # The reference recomputes τ = (t − t_i)/h_i from the rounded times; the grid uses j/M.
-    assert rel_err(got, reference(s, t)) < 1e-12
     blocked = _fast.sample_value(s, num, endpoint, block=50)  # several segments per block
-    assert rel_err(blocked, got) < 1e-14
+    # The reference recomputes τ = (t − t_i)/h_i from the rounded times; the grid uses j/M.
+    # R^d (k = 2, m = 3): Taylor components blended by φ; measured ≤ 2e-15 on every manifold.
+    want = independent(s, t)
+    assert ref_err(got, want, s.manifold) < INDEP_GRID
+    assert ref_err(blocked, want, s.manifold) < INDEP_GRID
 
 
 def test_sample_uniform_into_donated_buffer():

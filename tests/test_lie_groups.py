@@ -17,7 +17,9 @@ table (vs scipy.linalg.logm) quoted in the docstring of ``log_orthogonal``.
 
 import dataclasses
 import functools
+from fractions import Fraction
 
+import _mpref as mpref
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -26,6 +28,7 @@ import scipy.linalg as sl
 from jax.test_util import check_grads
 from scipy.spatial.transform import Rotation
 
+from jaxspline._numerics import eps_sq
 from jaxspline.manifolds import SE3, SO, SO3, MatrixLieGroup
 from jaxspline.manifolds._so3 import (
     hat3,
@@ -37,7 +40,7 @@ from jaxspline.manifolds._so3 import (
     so3_exp,
     so3_log,
 )
-from jaxspline.manifolds._son import log_orthogonal, skew_pairs
+from jaxspline.manifolds._son import _regularizer, log_orthogonal, skew_pairs
 
 TIGHT = 1e-12
 SCIPY = 3e-14  # float64 agreement with scipy on generic inputs (README, Numerical guarantees)
@@ -372,17 +375,59 @@ def test_so3_exp_log_against_scipy():
     np.testing.assert_allclose(out["mult"], rs[:32] @ rs[32:], atol=TIGHT)
 
 
+# Rotations by π about axes n = (integers)/norm: R = 2 n nᵀ − I from the exact rationals (exact
+# in float64 for the first seven), and the branch README's rule gives: the canonical quaternion
+# has w = 0 and, after normalization, a positive best-conditioned candidate component (the
+# largest |n_k|, the first on ties), so log R = π s n with s the sign of that n_k.
+PI_AXES = [  # (axis numerators, the expected log / π as numerators over the same norm)
+    ((1, 0, 0), (1, 0, 0)),  # diag(1, −1, −1): (π, 0, 0) as README says
+    ((0, 1, 0), (0, 1, 0)),
+    ((0, 0, -1), (0, 0, 1)),  # diag(−1, −1, 1): z, whatever sign the axis was given
+    ((0, 1, 1), (0, 1, 1)),  # ties y, z: y is chosen
+    ((0, -1, 1), (0, 1, -1)),  # the same tie, opposite signs: y positive
+    ((-1, 1, 0), (1, -1, 0)),  # ties x, y: x positive
+    ((-1, 0, 1), (1, 0, -1)),  # ties x, z: x positive
+    ((-1, 4, 8), (-1, 4, 8)),  # z best, positive
+    ((4, -8, 1), (-4, 8, -1)),  # y best, negative: flipped
+    ((-8, 1, 4), (8, -1, -4)),  # x best, negative: flipped
+    ((-6, -2, 3), (6, 2, -3)),
+    ((2, -3, 6), (2, -3, 6)),
+]
+
+
+def _pi_rotations():
+    """The matrices of PI_AXES (float64, exactly symmetric) and their expected logs."""
+    rs, logs = [], []
+    for axis, want in PI_AXES:
+        a = np.array(axis, dtype=object)
+        norm2 = int(np.dot(a, a))
+        exact = [[Fraction(2 * int(a[i] * a[j]), norm2) - (i == j) for j in range(3)]
+                 for i in range(3)]
+        rs.append(np.array(exact, dtype=np.float64))
+        logs.append(np.pi * np.array(want) / np.sqrt(norm2))
+    return np.array(rs), np.array(logs)
+
+
 def test_so3_log_at_exactly_pi_is_deterministic():
-    r = np.diag([1.0, -1.0, -1.0])
-    r2 = np.array([[-1.0, 0, 0], [0, 0, 1.0], [0, 1.0, 0]])  # π about (0, 1, 1)/√2
-    run = jax.jit(jax.vmap(lambda m: (so3_log(m), so3_exp(so3_log(m)), jax.jacrev(so3_log)(m))))
-    logs, back, _ = run(np.stack([r, r2]))
-    np.testing.assert_allclose(logs[0], [np.pi, 0, 0], atol=1e-15)
-    np.testing.assert_allclose(np.abs(logs[1]), [0, np.pi / np.sqrt(2), np.pi / np.sqrt(2)],
-                               atol=1e-15)
-    np.testing.assert_allclose(back, np.stack([r, r2]), atol=1e-15)
+    """At exactly π the documented branch (README, "The cut locus"; PI_AXES): so3_log equals
+    the hard-coded π s n, matrix_to_quaternion is (0, s n), exp(log R) = R, and values and
+    Jacobians are finite in both dtypes. float64: the logs to 4 ulp of π (1.8e-15; measured
+    ≤ 1 ulp), the quaternions to 2 eps (measured 0.5), exp(log R) to 4 eps (measured 1.3);
+    float32: the logs to 4 float32 ulp of π (9.5e-7; measured 1.2)."""
+    r, want = _pi_rotations()
+    run = jax.jit(jax.vmap(lambda m: (so3_log(m), matrix_to_quaternion(m),
+                                      so3_exp(so3_log(m)), jax.jacrev(so3_log)(m))))
+    logs, quats, back, _ = run(r)
+    np.testing.assert_allclose(logs, want, rtol=0, atol=1.8e-15)
+    quat_want = np.concatenate([np.zeros((len(want), 1)), want / np.pi], axis=1)
+    np.testing.assert_allclose(quats, quat_want, rtol=0, atol=4.5e-16)
+    np.testing.assert_allclose(back, r, rtol=0, atol=8.9e-16)
     for dtype in (jnp.float32, jnp.float64):
-        assert all(np.isfinite(x).all() for x in run(jnp.asarray(np.stack([r, r2]), dtype)))
+        out = run(jnp.asarray(r, dtype))
+        assert all(np.isfinite(x).all() for x in out)
+        if dtype == jnp.float32:
+            np.testing.assert_allclose(np.asarray(out[0], np.float64), want, rtol=0,
+                                       atol=9.5e-7)
 
 
 @pytest.mark.parametrize("dtype", [jnp.float32, jnp.float64])
@@ -477,6 +522,104 @@ def test_taylor_switches_are_continuous_in_float32():
         (f32, j32), (f64, j64) = fj(jnp.asarray(x, jnp.float32)), fj(jnp.asarray(x))
         assert np.abs(np.asarray(f32, float) - f64).max() < 4e-6, name
         assert np.abs(np.asarray(j32, float) - j64).max() < 2e-5, name
+
+
+def _switch_angles():
+    """Angles on both sides of each float64 Taylor switch, from the library's threshold
+    θ² < x₀ = 1e-4 (README): θ = √x₀ (the V-matrix coefficients (1 − cos θ)/θ² ... of SE3),
+    2√x₀ (the half-angle sincos of exp: (θ/2)² < x₀) and 2 atan √x₀ (the log's atan(t)/t with
+    t = tan(θ/2)), each at relative offsets ∓1e-9 (the two branches 1e-9 apart: the jump)
+    and ∓1e-3; plus 1e-3 and 3e-2."""
+    x0 = eps_sq(jnp.zeros(()), "cancel")
+    assert x0 == 1e-4  # the float64 switch README states
+    angles = [1e-3, 3e-2]
+    for c in (np.sqrt(x0), 2 * np.sqrt(x0), 2 * np.arctan(np.sqrt(x0))):
+        angles += [c * (1 - 1e-9), c * (1 + 1e-9), c * (1 - 1e-3), c * (1 + 1e-3)]
+    return np.array(angles)
+
+
+def test_taylor_switches_against_mpmath_float64():
+    """float64 values and first derivatives of SO3 exp/log (matrix and quaternion) and SE3
+    exp/log (the V matrix and V⁻¹: translations) across the Taylor switches, against the
+    40-digit closed forms of tests/_mpref.py (Jacobians there by central differences).
+
+    The logs get the float64 roundings of the exact exps as inputs, and the reference takes
+    the same float64 numbers, so only the evaluation error is measured. Derivatives of the
+    matrix logs are taken along the group (ε ↦ log(exp(ε) g) at ε = 0; off-group directions
+    depend on how a formula extends off SO3), the quaternion log's with respect to all four
+    entries (it is scale invariant, the same extension as the reference).
+
+    Errors in units of eps = 2.2e-16 relative to the largest entry of each output. Measured:
+    values ≤ 0.8 eps everywhere (asserted 4); SO3 and quaternion Jacobians ≤ 1.0 eps
+    (asserted 4); SE3 Jacobians ≤ 107 eps (asserted 300 ≈ 6.7e-14), on the closed-form
+    side only (≤ 2 eps below the switch): autodiff of (θ − sin θ)/θ³ and
+    (1 − (θ/2) cot(θ/2))/θ² cancels (their θ²-derivatives are off by 7e-7 and 2e-5 relative
+    just above θ = 1e-2), damped to ~1e-14 by the θ³ factor they multiply. The jump across
+    each switch (θ(1 ± 1e-9), minus the reference's change) is asserted at the same bounds
+    (measured ≤ 1.2 eps for values, 1 eps for SO3 Jacobians and 107 eps for SE3's).
+    """
+    angles = _switch_angles()
+    n = np.array([0.6, -0.48, 0.64])
+    om = angles[:, None] * n
+    xi = np.concatenate([om, np.tile([0.5, -1.0, 2.0], (len(om), 1))], axis=1)
+
+    def mpv(a):
+        return mpref.mp.matrix([mpref.mp.mpf(float(c)) for c in np.ravel(a)])
+
+    def mpm(a):
+        return mpref.mp.matrix([[mpref.mp.mpf(float(c)) for c in row] for row in a])
+
+    # the logs' inputs: the float64 roundings of the exact exps
+    r_in = np.array([mpref.to_np(mpref.so3_exp(mpv(w))) for w in om])
+    q_in = np.array([mpref.to_np(mpref.quaternion_exp(mpv(w))) for w in om])
+    g_in = np.array([mpref.to_np(mpref.se3_exp(mpv(x))) for x in xi])
+    se3 = SE3()
+
+    @jax.jit
+    @jax.vmap
+    def run(w, x, r, q, g):
+        z3, z6 = jnp.zeros(3), jnp.zeros(6)
+        return {
+            "so3_exp": (so3_exp(w), jax.jacfwd(so3_exp)(w)),
+            "quat_exp": (quaternion_exp(w), jax.jacfwd(quaternion_exp)(w)),
+            "so3_log": (so3_log(r), jax.jacfwd(lambda e: so3_log(so3_exp(e) @ r))(z3)),
+            "quat_log": (quaternion_log(q), jax.jacfwd(quaternion_log)(q)),
+            "se3_exp": (se3.group_exp(x), jax.jacfwd(se3.group_exp)(x)),
+            "se3_log": (se3.group_log(g),
+                        jax.jacfwd(lambda e: se3.group_log(se3.group_exp(e) @ g))(z6)),
+        }
+
+    def reference(i):
+        w, x, r, q, g = mpv(om[i]), mpv(xi[i]), mpm(r_in[i]), mpv(q_in[i]), mpm(g_in[i])
+        z3, z6 = mpref.mp.zeros(3, 1), mpref.mp.zeros(6, 1)
+        jac = mpref.jacobian
+        return {
+            "so3_exp": (mpref.so3_exp(w), jac(mpref.so3_exp, w)),
+            "quat_exp": (mpref.quaternion_exp(w), jac(mpref.quaternion_exp, w)),
+            "so3_log": (mpref.so3_log(r),
+                        jac(lambda e: mpref.so3_log(mpref.so3_exp(e) * r), z3)),
+            "quat_log": (mpref.quaternion_log(q), jac(mpref.quaternion_log, q)),
+            "se3_exp": (mpref.se3_exp(x), jac(mpref.se3_exp, x)),
+            "se3_log": (mpref.se3_log(g),
+                        jac(lambda e: mpref.se3_log(mpref.se3_exp(e) * g), z6)),
+        }
+
+    got = run(om, xi, r_in, q_in, g_in)
+    refs = [reference(i) for i in range(len(angles))]
+    eps = np.finfo(np.float64).eps
+    for name, outputs in got.items():
+        for k, label in enumerate(("value", "jacobian")):
+            bound = 300 if (k == 1 and name.startswith("se3")) else 4
+            out = np.asarray(outputs[k])
+            want = np.stack([mpref.to_np(ref[name][0]) if k == 0 else ref[name][1]
+                             for ref in refs]).reshape(out.shape)
+            size = np.abs(want).max(axis=tuple(range(1, want.ndim)))
+            err = np.abs(out - want).max(axis=tuple(range(1, want.ndim))) / (eps * size)
+            assert err.max() <= bound, (name, label, err)
+            # the jumps across the switches: pairs (θ(1 − 1e-9), θ(1 + 1e-9)) at 2..3, 6..7, 10..11
+            for lo in (2, 6, 10):
+                jump = (out[lo + 1] - out[lo]) - (want[lo + 1] - want[lo])
+                assert np.abs(jump).max() <= bound * eps * size[lo], (name, label, lo)
 
 
 # --- quaternion path == matrix path; SO(3) == SO3 -------------------------------------------
@@ -696,7 +839,25 @@ def test_son_exp_against_scipy_expm():
                                        rtol=0)
 
 
+def _log_at_pi_rule(r):
+    """The branch log_orthogonal's docstring documents for a rotation by exactly π whose −1
+    eigenspace is spanned by coordinate axes S: π U on S, with U the orthogonal polar factor
+    of the regularizer G restricted to S (scipy), 0 elsewhere. (I + R + eps·G is εG on S, whose
+    polar factor U is skew with U² = −I, so √R = U there and log R = 2 log U = π U.) For a
+    plane S = {i, j}, i < j, U = [[0, −1], [1, 0]]: log[j, i] = +π since G[j, i] > 0."""
+    s = np.flatnonzero(np.diag(r) == -1.0)
+    out = np.zeros_like(r)
+    out[np.ix_(s, s)] = np.pi * sl.polar(_regularizer(len(r))[np.ix_(s, s)])[0]
+    return out
+
+
 def test_log_orthogonal_at_pi_is_finite_deterministic_and_flagged():
+    """At exactly π: the documented branch (:func:`_log_at_pi_rule`) for diagonal rotations,
+    to 32 eps of the dtype (measured ≤ 8 eps in float64 and 13 eps in float32; the other
+    valid logs are ≥ 4.4 away), expm(log R) = R against scipy at the same 32 eps (measured
+    ≤ 8 and 13 eps), the margin flags every case (< 1e-5; also a rotation by π in general
+    position, rounded, for which only finite values are promised), and a second call returns
+    the same bits."""
     rng = np.random.default_rng(16)
     exact = {  # exactly representable rotations by π
         2: [-np.eye(2)],
@@ -704,17 +865,21 @@ def test_log_orthogonal_at_pi_is_finite_deterministic_and_flagged():
         4: [np.diag([-1.0, -1, 1, 1]), -np.eye(4)],
         5: [np.diag([-1.0, -1, -1, -1, 1]), np.diag([1.0, -1, 1, -1, 1])],
     }
+    # d = 3 agrees with SO3's rule (README): log diag(1, −1, −1) = hat(π, 0, 0)
+    np.testing.assert_allclose(_log_at_pi_rule(exact[3][0]), hat3(np.array([np.pi, 0, 0])),
+                               rtol=0, atol=1e-15)
     f = jax.jit(jax.vmap(lambda r: log_orthogonal(r, return_margin=True)))
     for d, mats in exact.items():
         general = _rot_angles(d, [np.pi], rng)[0]  # in general position, rounded
         batch = np.array([*mats, general])
-        for dtype, tol in ((jnp.float64, 1e-12), (jnp.float32, 2e-6)):
+        for dtype in (jnp.float64, jnp.float32):
             logs, margins = f(jnp.asarray(batch, dtype))
-            # no NaN values, flagged by the margin, deterministic
             assert np.isfinite(logs).all() and float(margins.max()) < 1e-5
-            np.testing.assert_array_equal(logs, f(jnp.asarray(batch, dtype))[0])
-            for r, log in zip(mats, logs, strict=False):  # exact ones: a valid log
-                np.testing.assert_allclose(sl.expm(np.asarray(log, np.float64)), r, atol=tol)
+            tol = 32 * np.finfo(dtype).eps
+            for r, log in zip(mats, np.asarray(logs, np.float64), strict=False):
+                np.testing.assert_allclose(log, _log_at_pi_rule(r), rtol=0, atol=tol)
+                np.testing.assert_allclose(sl.expm(log), r, rtol=0, atol=tol)
+            np.testing.assert_array_equal(logs, f(jnp.asarray(batch, dtype))[0])  # an extra
     # away from π the margin is O(1): 2 cos(θ_max/2)/√d ≤ 1/‖(I + R)⁻¹‖_F ≤ 2 cos(θ_max/2)
     r, _ = _rot_angles(4, [2.0, 1.0], rng)
     _, margin = f(jnp.asarray(r)[None])
