@@ -8,7 +8,8 @@ are stated at each assertion; the shared ones are:
 * ``SCIPY = 3e-14``: float64 agreement with scipy on generic inputs (SO3 Rotation, SO(d)
   expm/logm), the number README states; SE3 against expm/logm ``SE3_SCIPY = 1e-13`` times
   max(1, the largest entry) (translations up to ~10).
-* ``F32 = 2e-6``: float32 values of O(1) quantities.
+* ``F32 = 2e-6``: float32 values of O(1) quantities; ``SCIPY_F32 = 4e-6``: float32 against
+  scipy on generic inputs (README), SE3 times max(1, the largest entry).
 
 Edge inputs are evaluated in batches under one ``jit(vmap(...))`` each, to keep the number
 of compilations small. ``python tests/test_lie_groups.py`` prints the SO(d) log accuracy
@@ -46,6 +47,7 @@ TIGHT = 1e-12
 SCIPY = 3e-14  # float64 agreement with scipy on generic inputs (README, Numerical guarantees)
 SE3_SCIPY = 1e-13  # SE3 vs expm/logm, times max(1, largest entry) (measured: 5e-14 absolute)
 F32 = 2e-6
+SCIPY_F32 = 4e-6  # float32 vs scipy (README; measured: SO(d) expm 2.0e-6 at d = 5, SE3 2.3e-7)
 
 MANIFOLDS = [
     SO3(),
@@ -738,6 +740,13 @@ def test_se3_against_scipy():
         np.testing.assert_allclose(log_hats[i], ref,
                                    atol=SE3_SCIPY * max(1.0, np.abs(ref).max()), rtol=0)
     np.testing.assert_allclose(inv, np.linalg.inv(g), atol=1e-12)
+    # float32 (the references take the same rounded inputs)
+    g32, _, hats32, log_hats32, _, _ = (
+        np.asarray(x, np.float64) for x in run(jnp.asarray(xi, jnp.float32), a))
+    for i in range(32):
+        for got, ref in ((g32[i], sl.expm(hats32[i])), (log_hats32[i], sl.logm(g32[i]).real)):
+            np.testing.assert_allclose(got, ref, atol=SCIPY_F32 * max(1.0, np.abs(ref).max()),
+                                       rtol=0)
     # project (spatial): the se(3) part of a p⁻¹
     b = a @ np.linalg.inv(g[2])
     want = np.concatenate([[b[2, 1] - b[1, 2], b[0, 2] - b[2, 0], b[1, 0] - b[0, 1]],
@@ -833,10 +842,11 @@ def test_son_exp_against_scipy_expm():
         so = SO(d)
         xi = rng.standard_normal((6, so.dim)) * 1.5
         xi[0] = 0.0
-        got, hats = jax.jit(lambda x, so=so: (jax.vmap(so.group_exp)(x), jax.vmap(so.hat)(x)))(xi)
-        for i in range(6):
-            np.testing.assert_allclose(got[i], sl.expm(np.asarray(hats[i])), atol=SCIPY,
-                                       rtol=0)
+        run = jax.jit(lambda x, so=so: (jax.vmap(so.group_exp)(x), jax.vmap(so.hat)(x)))
+        for dtype, tol in ((jnp.float64, SCIPY), (jnp.float32, SCIPY_F32)):
+            got, hats = (np.asarray(a, np.float64) for a in run(jnp.asarray(xi, dtype)))
+            for i in range(6):  # the reference takes the same (rounded) input
+                np.testing.assert_allclose(got[i], sl.expm(hats[i]), atol=tol, rtol=0)
 
 
 def _log_at_pi_rule(r):
