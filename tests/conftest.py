@@ -9,6 +9,9 @@ from hypothesis import HealthCheck, settings
 
 jax.config.update("jax_enable_x64", True)
 
+# "ci": 10 derandomized draws per property test, after the deterministic CI_EXAMPLES of
+# tests/test_properties.py (the edge strata, run in every profile); "thorough": 12000 draws per
+# test, ~1e5 in all (README, "Property tests at scale").
 settings.register_profile(
     "ci",
     max_examples=10,

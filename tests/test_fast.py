@@ -1,13 +1,14 @@
 """The evaluation layer (jaxspline._fast, jaxspline._knots): blocks, super-blocks, grids and
 chunks give the spline's values.
 
-SO3 (matrices and quaternions, both conventions), spheres and SO3 × R^3 are checked against
-:func:`independent`, the paper's formulas written here with scipy's ``Rotation``, great
-circles and φ_m in exact rationals (no jaxspline code); R^d against the row layout
-(``spline(t, layout="rows")``; tests/test_layouts.py compares the layouts on every
-manifold). The knot search is checked against ``searchsorted`` on its own. float64;
-comparisons are relative to max(1, max |value|): ``TOL = 1e-12`` against the row layout,
-``INDEP`` and the others below against the independent reference.
+Values on every manifold here (R^d, SO3 as matrices and quaternions in both conventions,
+spheres, SO3 × R^3) are checked against :func:`independent`, the paper's formulas written here
+with numpy, scipy's ``Rotation``, great circles and φ_m in exact rationals (no jaxspline
+code). Gradients are checked for consistency with the row layout (``spline(t,
+layout="rows")``, 1e-10; tests/test_layouts.py compares the layouts on every
+manifold, tests/test_objectives.py checks gradients against finite differences). The knot
+search is checked against ``searchsorted`` on its own. float64; comparisons are relative to
+max(1, max |value|), at ``INDEP`` and the bounds below it.
 """
 
 import math
@@ -24,7 +25,6 @@ from jaxspline import _fast, _numerics
 from jaxspline._knots import segment_index
 from jaxspline.manifolds import SO3, Euclidean, Product, Sphere
 
-TOL = 1e-12
 # Against the independent reference (measured worst in parentheses; the bounds are 3-6 times
 # that): queries within the knots 1e-14 (1.7e-15); uniform grids 5e-14 (1.2e-14: the reference
 # reads the grid's rounded times t = t_i + j h/M, the grid uses τ = j/M exactly); queries half
@@ -240,10 +240,10 @@ def test_vectorised_sincos_and_atan2_ratio():
 @pytest.mark.parametrize("extrapolate", ["extend", "clamp"])
 def test_euclidean_fast_matches_engine(d, k, m, extrapolate):
     s, rng = euclidean_spline(d + 10 * k + m, d=d, k=k, m=m, extrapolate=extrapolate)
-    t = queries(rng, np.asarray(s.times))
-    want = reference(s, t)
-    assert rel_err(s(t), want) < TOL
-    assert rel_err(js.evaluate_chunked(s, t, chunk=257), want) < TOL
+    t = queries(rng, np.asarray(s.times))  # half a segment beyond the ends included
+    want = independent(s, t)  # measured <= 1.1e-15 (the extended polynomials are exact)
+    assert rel_err(s(t), want) < INDEP
+    assert rel_err(js.evaluate_chunked(s, t, chunk=257), want) < INDEP
 
 
 @pytest.mark.parametrize("representation", ["quaternion", "matrix"])
@@ -285,7 +285,7 @@ def test_query_shapes_blocks_and_empty():
     t = rng.uniform(-1, 40, size=(3, 2 * _fast.BLOCK + 5))  # several blocks, ragged end
     out = s(t)
     assert out.shape == (3, 2 * _fast.BLOCK + 5, 3)
-    assert rel_err(out, reference(s, t)) < TOL
+    assert rel_err(out, independent(s, t)) < INDEP  # measured 7.2e-16
     assert s(jnp.zeros((0,))).shape == (0, 3)
     assert s(0.25).shape == (3,)
     with pytest.raises(ValueError, match="chunk"):
@@ -323,7 +323,7 @@ def test_vmap_over_a_batch_of_splines():
     t = jnp.linspace(-0.5, 9.0, 300)
     got = jax.vmap(lambda sp: _fast.value(sp, t, 64))(stacked)
     for i, sp in enumerate(batch):
-        assert rel_err(got[i], reference(sp, t)) < TOL
+        assert rel_err(got[i], independent(sp, t)) < INDEP  # measured 4.0e-16
 
 
 def test_float32_is_finite_and_close():
