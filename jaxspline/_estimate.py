@@ -34,7 +34,7 @@ import math
 import jax
 import jax.numpy as jnp
 
-from ._spline import interpolate
+from ._spline import as_arrays, interpolate
 from ._tune import tune
 from .manifolds import Euclidean, MatrixLieGroup, Product
 
@@ -160,10 +160,11 @@ def estimate_derivatives(times, points, manifold=None, order: int = 1, method: s
         raise ValueError(f"estimate_derivatives: `method` must be one of {METHODS}; got {method!r}")
     if order not in (1, 2, 3):
         raise ValueError(f"estimate_derivatives: `order` must be 1, 2 or 3; got {order!r}")
-    times = jnp.asarray(times)
-    if not jnp.issubdtype(times.dtype, jnp.floating):
-        times = times.astype(jnp.result_type(float))
-    points = jax.tree.map(lambda x: jnp.asarray(x, times.dtype), points)
+    times = as_arrays("times", times)
+    points = as_arrays("points", points, manifold)
+    dtype = jnp.result_type(times, *jax.tree.leaves(points), float)  # interpolate's rule
+    times = times.astype(dtype)
+    points = jax.tree.map(lambda x: jnp.asarray(x, dtype), points)
     if manifold is None:
         manifold = Euclidean(jax.tree.leaves(points)[0].shape[-1])
     if times.ndim != 1 or times.shape[0] < 2:

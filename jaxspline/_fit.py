@@ -39,7 +39,7 @@ import numpy as np
 
 from ._estimate import estimate_derivatives
 from ._objectives import energy
-from ._spline import interpolate
+from ._spline import as_arrays, interpolate
 from ._tune import _LBFGS, _lbfgs_loop
 from ._two_step import segment_point
 from .manifolds import Euclidean, Product, Sphere
@@ -196,7 +196,7 @@ def fit(times, samples, knot_times=None, *, knot_spacing=None, manifold=None, k:
     if knots.size < 2 or not np.all(np.diff(knots) > 0):
         raise ValueError("fit: knot times must be strictly increasing, at least 2")
     dtype = jnp.result_type(float)
-    ys = jax.tree.map(lambda a: jnp.asarray(a, dtype), samples)
+    ys = jax.tree.map(lambda a: jnp.asarray(a, dtype), as_arrays("samples", samples, manifold))
     if manifold is None:
         manifold = Euclidean(jax.tree.leaves(ys)[0].shape[-1])
     m = max(2, k) if m is None else m

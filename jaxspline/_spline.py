@@ -31,6 +31,7 @@ from ._smoothing import smoothing as _make_smoothing
 from ._two_step import left_component, right_component
 from .manifolds._base import Manifold, default_atol
 from .manifolds._euclidean import Euclidean
+from .manifolds._product import Product
 
 __all__ = ["Spline", "interpolate", "validate"]
 
@@ -401,6 +402,26 @@ def _as_float(x, dtype):
     return jax.tree.map(lambda a: jnp.asarray(a, dtype=dtype), x)
 
 
+def as_arrays(name, data, manifold=None):
+    """Frame data given as numpy takes it (lists, tuples of numbers, numpy arrays of any
+    float or int dtype, jax arrays, tracers) as jax arrays: one array on a manifold whose points
+    are arrays, and on a :class:`~jaxspline.manifolds.Product` a tuple with one entry per
+    factor (given as a tuple or list; each converted for its factor). ``manifold=None`` is
+    R^d. The dtype is kept here; :func:`interpolate` states the dtype rule."""
+    if isinstance(manifold, Product):
+        if isinstance(data, tuple | list) and len(data) == len(manifold.factors):
+            return tuple(as_arrays(name, x, f)
+                         for x, f in zip(data, manifold.factors, strict=True))
+        return data  # _check_shape names the expected parts
+    if isinstance(data, jax.Array):
+        return data
+    try:
+        return jnp.asarray(data)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"`{name}` must be an array (or an array-like such as a list of "
+                         f"lists of numbers); got {type(data).__name__}: {err}") from None
+
+
 def _check_shape(name, tree, n, shape_tree):
     leaves = jax.tree.leaves(tree)
     shapes = _shape_leaves(shape_tree)
@@ -448,6 +469,16 @@ def interpolate(
         ``with_frame`` at one end treat the two ends separately: leave the first off, and give
         both ends the same frame with the second.)
 
+    Inputs are array-likes, as numpy takes them: lists (``[[0, 0], [1, 1]]``), tuples of
+    numbers, numpy or jax arrays of any float or int dtype; on a Product, a tuple (or list) of
+    them, one per factor. **The dtype rule**: the spline's dtype is the promotion of the
+    inputs' dtypes with Python floats (``jnp.result_type(*inputs, float)``), so integer and
+    list inputs become float64 when ``jax_enable_x64`` is on and float32 otherwise, and
+    float32 arrays stay float32 unless a float64 input joins them (with x64 on, a list of
+    Python floats is one). ``estimate_derivatives`` follows the same rule; ``fit`` computes in
+    the default float dtype (float64 with x64 on); queries ``spline(t)`` are cast to the
+    spline's dtype.
+
     Value checks (sorted knots, finite data, points on the manifold, tangent velocities) run
     eagerly when the inputs are concrete; under ``jit``/``vmap`` use :func:`validate`.
     Concrete points within ``ROUNDED_TOL`` = 1e-5 of the manifold (rounded data) are first
@@ -467,12 +498,15 @@ def interpolate(
             raise ValueError(f"`periodic=True` wraps queries; it excludes "
                              f"extrapolate={extrapolate!r}")
         extrapolate = "periodic"
-    times = jnp.asarray(times)
+    times = as_arrays("times", times)
     if times.ndim != 1:
         raise ValueError(f"`times` must be 1-dimensional; got shape {times.shape}")
     n = times.shape[0]
     if n < 2:
         raise ValueError(f"`times` must hold at least 2 knots; got {n}")
+    points = as_arrays("points", points, manifold)
+    derivatives = tuple(as_arrays(_derivative_name(j), d, manifold)
+                        for j, d in enumerate(derivatives, start=1))
     if manifold is None:
         first = jax.tree.leaves(points)[0]
         if jnp.ndim(first) != 2:
