@@ -13,10 +13,11 @@ column layout vs row layout vs RotationSpline), ``grid`` (uniform-grid sampling 
 memory-bandwidth roofline), ``batched`` (10^4 SE3 trajectories x 10^3 samples, sharded
 evaluation), ``memory`` (10^7 points in bounded memory), ``compile`` (jit compile times),
 ``derivatives`` (first call of ``tune`` and of energy gradients, time jets vs nested forward
-mode, a fresh process per cell).
+mode, a fresh process per cell), ``build`` (``interpolate`` plus the first evaluation against
+the knot count, 10^3..10^7, vs scipy's builds).
 """
 
 TOPICS = (
     "decasteljau", "euclidean", "rotations", "manifolds", "grid", "batched", "memory", "compile",
-    "derivatives",
+    "derivatives", "build",
 )

@@ -651,7 +651,10 @@ def _value_messages(spline) -> list[str]:
 
 
 def _first(bad):
-    """(no element is bad, index of the first bad element)."""
+    """(no element is bad, index of the first bad element). The barrier keeps XLA from
+    constant-folding a condition that is constant (``point_error`` is 0 in R^d): folding an
+    argmax over 10^6 knots at compile time took 10 s."""
+    bad = jax.lax.optimization_barrier(bad)
     return ~jnp.any(bad), jnp.argmax(bad)
 
 

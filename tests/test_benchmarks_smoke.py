@@ -12,6 +12,7 @@ TOPICS = {
     "SO3 random queries (101 knots)", "every manifold, random queries (101 knots)",
     "uniform grid vs roofline", "batched SE3 generation",
     "memory, 10^7 points", "jit compile time", "first call: tune and gradients",
+    "build + first evaluation",
 }
 
 
