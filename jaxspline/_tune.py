@@ -447,7 +447,24 @@ def _run(params0, base, rtol, atol, ftol, token, *, objective, free_ends, optimi
         loss=c["loss"], grad_norm=c["gnorm"], num_steps=c["k"], converged=c["converged"],
         status=c["status"],
     )
-    return _merge(c["x"], base, free_ends), history
+    return _unless_unchanged(c["x"], params0, base, free_ends), history
+
+
+def _unless_unchanged(params, params0, base: Spline, free_ends: bool) -> Spline:
+    """``_merge(params, ...)``, but the input's knot times and derivatives, bit for bit, when
+    no step changed the parameters: the round trip times -> gaps -> softmax -> times and the
+    re-projection of tangents move them by an ulp, which in float32 at h = 1e-6 raised the
+    energy (∝ h⁻³) by 1e-6 relative with no step taken."""
+    tuned = _merge(params, base, free_ends)
+    same = [jnp.all(a == b) for a, b in
+            zip(jax.tree.leaves(params), jax.tree.leaves(params0), strict=True)]
+    unchanged = jnp.all(jnp.stack(same)) if same else jnp.asarray(True)
+
+    def keep(old, new):
+        return jax.tree.map(lambda a, b: jnp.where(unchanged, a, b), old, new)
+
+    return tuned.replace(times=keep(base.times, tuned.times),
+                         derivatives=keep(base.derivatives, tuned.derivatives))
 
 
 def tune(

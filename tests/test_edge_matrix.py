@@ -12,19 +12,23 @@ segment:
   with respect to the knot times, the points (moved along the manifold) and the velocities,
   and one step of js.tune (default L-BFGS, "acceleration", velocities and times free).
 
-Expected (the stated tolerances are in TOL64 / TOL32 below, with the measured worst cases):
+Expected (the constants C below state the tolerances, with the measured worst cases):
 
 * everything finite, in both dtypes, for every edge input (never a silent NaN);
 * float64: the interpolation conditions at every knot (Theorems 3.1, 4.1, 4.2), the points on
   the manifold, and the interior values against the independent mpmath reference of
-  tests/_mpref.py (40 digits), except at the cut locus (a rotation by exactly π, antipodal
-  points), where the geodesic is not unique and only the knot conditions and finiteness are
-  promised (the chosen branch is deterministic);
-* float32: values and velocities against the float64 evaluation of the same (float32) data,
-  within a tolerance scaled by the conditioning of the case (the angle a component travels);
+  tests/_mpref.py (40 digits), except on a segment at the cut locus (a rotation by exactly
+  π, antipodal points: the middle segment of "pi"), where the geodesic is not unique and only
+  the knot conditions and finiteness are promised (the chosen branch is deterministic); the
+  other segments of that case are checked like any other;
+* float32: values and velocities against the float64 evaluation of the same (float32) data;
+* every tolerance is C eps κ (size), with κ = 1 + Θ + 1/(π − θ) and the size of the quantity
+  taken per segment from the input data and the mpmath components (``segments``), so the
+  ordinary segments of a case with one ill-conditioned segment keep ordinary tolerances;
 * a quaternion sign flip between knots (q and −q are one rotation) changes nothing: the
   rotation matrices of the flipped spline equal those of the unflipped one;
-* the tuning step never increases the objective and keeps the knot times increasing.
+* the tuning step never increases the objective (js.energy recomputed before and after, not
+  the tuner's record) and keeps the knot times increasing.
 """
 
 from __future__ import annotations
@@ -36,7 +40,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 from _mpref import Reference
-from helpers import geodesic_angle
+from helpers import rotation_angle
 
 import jaxspline as js
 from jaxspline.manifolds import SE3, SO, SO3, Euclidean, Product, Sphere
@@ -231,8 +235,8 @@ def report(times, points, vel, tq, manifold):
             tuned_times=tuned.times,
             tuned_velocities=tuned.velocities,
             tuned_energy=js.energy(tuned),
-            tune_loss=hist.loss,
             tune_status=hist.status,
+            tune_steps=hist.num_steps,
         )
 
     return jax.vmap(one)(times, points, vel, tq)
@@ -262,11 +266,6 @@ def _leaves(tree):
     return [np.asarray(x, np.float64) for x in jax.tree.leaves(tree)]
 
 
-def _per_case_max(tree, n):
-    """max |x| per case over every leaf of a batched tree: (n,)."""
-    return np.max(np.stack([np.abs(x).reshape(n, -1).max(1) for x in _leaves(tree)]), 0)
-
-
 def _rotations(name, values):
     """Quaternion values as rotation matrices (the reference's representation)."""
     if name == "so3_quat":
@@ -274,68 +273,131 @@ def _rotations(name, values):
     return values
 
 
-def _angle_scale(times, vel):
-    """Θ per case: the largest angle (length) a component travels on a segment, h ‖v‖."""
-    h = np.diff(times, axis=-1)
-    norms = np.sqrt(sum(np.sum(x.reshape(*x.shape[:2], -1) ** 2, -1) for x in _leaves(vel)))
-    return np.max(h * np.maximum(norms[:, :-1], norms[:, 1:]), axis=-1)
-
-
-def reference_values(name, data, names):
-    """mpmath values at the interior queries (9 per case; NaN on the cut locus)."""
-    man = MANIFOLDS[name]
+def reference_values(name, data, cut):
+    """mpmath values at the interior queries (9 per case; NaN on the cut-locus segments,
+    ``cut`` (cases, 3))."""
     times, points, vel, tq = data
+    out = []
+    for (ref, kind), p, v in zip(_references(name), _factor_leaves(name, points),
+                                 _factor_leaves(name, vel), strict=True):
+        shape = (3, 3) if kind == "so3_quat" else p.shape[2:]
+        vals = np.full((times.shape[0], 9, *shape), np.nan)
+        for c in range(times.shape[0]):
+            for j, t in enumerate(tq[c, 4:]):
+                if not cut[c, SEGMENT[4 + j]]:
+                    vals[c, j] = ref(times[c], p[c], v[c], t).reshape(shape)
+        out.append(vals)
+    return tuple(out) if isinstance(MANIFOLDS[name], Product) else out[0]
+
+
+#: the segment each of the 13 queries is evaluated on (the library's convention,
+#: ``Spline.__call__``: knot t_i belongs to segment i at τ = 0, the last knot to the last
+#: segment at τ = 1), then the 3 interior queries of each segment
+SEGMENT = np.array([0, 1, 2, 2] + [i for i in range(3) for _ in range(3)])
+QUERY = [f"t{i}" for i in range(4)] + [f"seg{i} τ={t}" for i in range(3)
+                                        for t in ("1/4", "1/2", "3/4")]
+TAUS = (0.0, 0.25, 0.5, 0.75, 1.0)  # where θ is sampled: the queries of a segment
+
+
+def _references(name):
+    """[(Reference, kind)] per factor of the manifold."""
+    man = MANIFOLDS[name]
     kinds = _kind(man)
     factors = man.factors if isinstance(man, Product) else (man,)
     kinds = kinds if isinstance(kinds, tuple) else (kinds,)
-    refs = [Reference(k, hat=lambda v, f=f: np.asarray(f.hat(jnp.asarray(v))))
+    return [(Reference(k, hat=lambda v, f=f: np.asarray(f.hat(jnp.asarray(v)))), k)
             for k, f in zip(kinds, factors, strict=True)]
-    pts = points if isinstance(points, tuple) else (points,)
-    vls = vel if isinstance(vel, tuple) else (vel,)
-    out = []
-    for ref, p, v in zip(refs, pts, vls, strict=True):
-        shape = (3, 3) if ref.kind == "so3_quat" else p.shape[2:]
-        vals = np.full((len(names), 9, *shape), np.nan)
-        for c, case in enumerate(names):
-            if case in CUT_LOCUS:
-                continue
-            for j, t in enumerate(tq[c, 4:]):
-                vals[c, j] = ref(times[c], p[c], v[c], t).reshape(shape)
-        out.append(vals)
-    return tuple(out) if isinstance(man, Product) else out[0]
 
 
-def conditioning(name, data, out64):
-    """κ (cases, queries) = 1 + Θ + 1/(π − θ): Θ the angle a component travels on the
-    segment (h ‖v‖), θ the angle of the geodesic from l to r at the query."""
-    man = MANIFOLDS[name]
-    times, _, vel, _ = data
-    theta = geodesic_angle(man, _tmap(lambda a: np.asarray(a, np.float64), out64["left"]),
-                            _tmap(lambda a: np.asarray(a, np.float64), out64["right"]))
+def _factor_leaves(name, tree):
+    return tree if isinstance(MANIFOLDS[name], Product) else (tree,)
+
+
+def _angle_length(kind, a, b):
+    """(θ, length) from point a to point b, both 2-d float64 arrays from the reference's
+    components: θ the geodesic angle of the rotation part (0 in R^d; the sphere's angle), the
+    length that angle plus the distance of the translation part (R^d, SE3)."""
+    if kind == "euclidean":
+        return 0.0, float(np.linalg.norm(b - a))
+    if kind == "sphere":
+        a, b = a[:, 0], b[:, 0]
+        c = float(np.dot(a, b))
+        th = float(np.arctan2(np.linalg.norm(b - c * a), c))
+        return th, th
+    k = 3 if kind == "se3" else a.shape[0]
+    th = float(rotation_angle(b[:k, :k] @ a[:k, :k].T))
+    return th, th + (float(np.linalg.norm(b[:3, 3] - a[:3, 3])) if kind == "se3" else 0.0)
+
+
+def segments(name, data):
+    """Per-segment conditioning and sizes (cases, 3), from the input data (float64 numbers of
+    the cell's data) and the mpmath components l, r, never from the library's output:
+
+    * κ = 1 + Θ + 1/(π − θ) (README "Numerical guarantees"): Θ = h max(‖v_i‖, ‖v_{i+1}‖)
+      the largest angle (length) a Taylor component travels on the segment, θ the largest
+      geodesic angle from l(τ) to r(τ) over the segment's query points τ = 0, 1/4, 1/2, 3/4, 1
+      (the rotation part; the largest factor on products; 0 in R^d);
+    * ``value``: 1 + the largest entry of the points: in R^d of the segment's two data points
+      (|s| <= |p| + Θ, and Θ is in κ already), elsewhere of the components l(τ), r(τ)
+      (rotation matrices for quaternions): on SE3 the translation grows along the screw by up
+      to h‖v‖ and the rotation's error eps Θ acts on it (1.5e5 on the h = 1e6 segment);
+    * ``knot_velocity``: 1 + max(‖v_i‖, ‖v_{i+1}‖), the data velocities (README's 1 + ‖v‖);
+    * ``velocity``: (1 + 3 max ‖v‖ + 2 L/h)(1 + T), a bound on the speed on the segment
+      (|ṡ| <= ‖v‖ + φ'max (L + Θ)/h, φ'max = 15/8, L the length from p_i to p_{i+1}) times,
+      on SE3, 1 + T with T the largest translation of the components (the spatial twist
+      carries ω × t).
+    """
+    times, points, vel, _ = data
+    n = times.shape[0]
+    h = np.diff(times, axis=-1)
+    vnorm = np.sqrt(sum(np.sum(x.reshape(n, 4, -1) ** 2, -1) for x in _leaves(vel)))
+    vmax = np.maximum(vnorm[:, :-1], vnorm[:, 1:])
+    theta, length, size, trans = (np.zeros((n, 3)) for _ in range(4))
+    for (ref, kind), p, v in zip(_references(name), _factor_leaves(name, points),
+                                 _factor_leaves(name, vel), strict=True):
+        for c in range(n):
+            for i in range(3):
+                comps = [ref.components(p[c, i], v[c, i], p[c, i + 1], v[c, i + 1], h[c, i], tau)
+                         for tau in TAUS]
+                th = max(_angle_length(kind, lt, rt)[0] for lt, rt in comps)
+                start, end = comps[0][0], comps[-1][1]  # l(0) = p_i, r(1) = p_{i+1}
+                theta[c, i] = max(theta[c, i], th)
+                length[c, i] += _angle_length(kind, start, end)[1]
+                pts = [start, end] if kind == "euclidean" else [x for lr in comps for x in lr]
+                size[c, i] = max([size[c, i]] + [np.abs(x).max() for x in pts])
+                if kind == "se3":
+                    trans[c, i] = max(np.linalg.norm(x[:3, 3]) for x in pts)
+    angle = h * vmax
     gap = np.maximum(np.pi - theta, 1e-300)
-    return 1.0 + _angle_scale(times, vel)[:, None] + 1.0 / gap
+    return dict(kappa=1.0 + angle + 1.0 / gap, value=1.0 + size, knot_velocity=1.0 + vmax,
+                velocity=(1.0 + 3.0 * vmax + 2.0 * length / h) * (1.0 + trans), theta=theta,
+                Theta=angle)
+
+
+def _per_query(seg):
+    """A per-segment array (cases, 3) at the 13 queries (cases, 13)."""
+    return seg[:, SEGMENT]
 
 
 def _query_err(a, b, n):
-    """max |a − b| per (case, query) over all point coordinates: (n, 13)."""
+    """max |a − b| per (case, query) over all point coordinates: (n, queries)."""
     errs = [np.abs(np.asarray(x, np.float64) - y).reshape(n, x.shape[1], -1).max(-1)
             for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b), strict=True)]
     return np.max(np.stack(errs), 0)
 
 
-def _query_scale(a, n):
-    """1 + max |a| per case over queries and coordinates: (n, 1)."""
-    return 1.0 + _per_case_max(a, n)[:, None]
-
-
 EPS = {"float64": float(np.finfo(np.float64).eps), "float32": float(np.finfo(np.float32).eps)}
-#: C in   |error| <= C · eps · κ · scale   (κ from :func:`conditioning`; scale = 1 + the size of
-#: the quantity in the case). Worst measured ratios |error| / (eps κ scale) over the whole
-#: matrix (2026-12-15), which C bounds with a margin of 3-13:
-#:   knot values 1.6 (SO(4))              knot velocities 29.9 (SO(4), float64, the last knot
-#:   on manifold 10.0 (SO(4), float64)      of a segment whose geodesic angle is near π: the
-#:   values vs mpmath 1.3 (SO(4))           velocity goes through the derivative of the log,
-#:   float32 vs float64 3.5 (SO(4))         conditioned worse than the log itself); 6.5 else
+#: C in   |error| <= C · eps · κ · scale, README's bounds (κ and the scales per segment, from
+#: the data and the mpmath components: :func:`segments`; knots with the segment they are
+#: evaluated on). Worst measured ratios |error| / (eps κ scale) over the whole matrix
+#: (2026-12-16; cell, case, query):
+#:   knot values         0.41 (SO3 float64, pi_minus, t2)
+#:   knot velocities     0.53 (SO3 x R3 float64, short, t0)
+#:   on manifold         9.4  (SO(4) float64, short, seg0 τ=1/2; 6.5 in float32)
+#:   values vs mpmath    1.1  (SO(4), short, seg0 τ=1/2)
+#:   float32 vs float64  2.2  (SO(4), long, seg1 τ=1/4, values; velocities 1.4, SO(4) short)
+#: (with κ and scales per case, taken from the output, until 2026-12-15: 1.6, 29.9, 10.0, 1.3
+#: and 3.5).
 C = {"knot values": 20.0, "knot velocities": 100.0, "on_manifold": 50.0, "reference": 20.0,
      "float32": 20.0}
 
@@ -346,26 +408,39 @@ C = {"knot values": 20.0, "knot velocities": 100.0, "on_manifold": 50.0, "refere
 #: time jets of jaxspline/_jets.py are finite there.
 KNOWN_NONFINITE: dict = {}
 
+#: Known increases of js.energy by the tuning step, (manifold, dtype) -> [case]: none. Every
+#: float32 "short" cell (h = 1e-6) was listed here on 2026-12-16: with no step taken, tune
+#: returned its input moved by the round trip of `_tune._merge` (knot time 1e-6 ->
+#: 9.999998e-07, velocities re-projected), and E ∝ h^-3 rose by 7e-7..9e-7 relative; tune now
+#: returns the input bit for bit when no step changed the parameters.
+KNOWN_TUNE_WORSE: dict = {}
 
-def _cut_locus(name, dtype):
-    """Cases without a unique geodesic: exactly π / antipodal; in float32 on spheres also
-    π − 1e-6 (‖p + q‖ < 1e-3 is treated as antipodal there, by policy)."""
-    if dtype == "float32" and "sphere" in name:
-        return {"pi", "pi_minus"}
-    return set(CUT_LOCUS)
+
+def cut_segments(name, dtype, names):
+    """(cases, 3): the segments without a unique geodesic, the middle segment of "pi" (exactly
+    π / antipodal); in float32 on spheres also of "pi_minus" (π − 1e-6: ‖p + q‖ < 1e-3 is
+    treated as antipodal there, by policy). None in R^d. The other two segments of these
+    cases are ordinary and checked as such."""
+    cases = {"pi", "pi_minus"} if dtype == "float32" and "sphere" in name else set(CUT_LOCUS)
+    if isinstance(MANIFOLDS[name], Euclidean):
+        cases = set()
+    out = np.zeros((len(names), 3), bool)
+    out[:, 1] = [c in cases for c in names]
+    return out
 
 
 def _ratio(err, eps, kappa, scale):
     return err / (eps * kappa * scale)
 
 
-RATIOS = {}  # (name, dtype, check) -> worst ratio, for the record
+RATIOS = {}  # (name, dtype, check) -> (worst ratio, case, query), for the record
 
 
 def _record(name, dtype, check, ratio, names, mask=None):
     ratio = np.where(mask, ratio, 0.0) if mask is not None else ratio
-    worst = float(np.max(ratio))
-    RATIOS[(name, dtype, check)] = (worst, names[int(np.argmax(np.max(ratio, -1)))])
+    c, q = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
+    worst = float(ratio[c, q])
+    RATIOS[(name, dtype, check)] = (worst, names[c], QUERY[q + (4 if ratio.shape[1] == 9 else 0)])
     return worst
 
 
@@ -377,68 +452,89 @@ CELLS = [pytest.param(name, dtype, marks=pytest.mark.xdist_group(f"edge-{name}")
 
 
 @pytest.mark.parametrize(("name", "dtype"), CELLS)
-def test_edge_matrix(name, dtype):
+def test_edge_matrix(name, dtype, request):
+    """Every check of the module docstring on one (manifold, dtype) cell; the checks after the
+    finiteness one all run, and the cell fails with the list of those that failed. The worst
+    ratios go to the junit record (``--junitxml``) as ``ratios``."""
     names, data, out, ref = run(name, dtype)
     n = len(names)
     man = MANIFOLDS[name]
     times, points, vel, _ = data
+    failed = []
 
-    # 1. finite values and gradients everywhere, every function (except the known defect
-    # below, which must keep failing until it is fixed, then leave this list)
+    def bound(check, ratio, c, mask=None):
+        worst = _record(name, dtype, check, ratio, names, mask)
+        if not worst <= c:
+            failed.append((check, RATIOS[(name, dtype, check)], f"bound {c}"))
+
+    # 1. finite values and gradients everywhere, every function (an entry in KNOWN_NONFINITE
+    # must keep failing until it is fixed, then leave the list)
     bad = sorted({(key, names[c]) for key, tree in out.items() for leaf in jax.tree.leaves(tree)
                   for c in np.flatnonzero(~np.isfinite(leaf).reshape(n, -1).all(1))})
     known = [k for k in KNOWN_NONFINITE.get((name, dtype), []) if k[0] != "tune status 3"]
     assert bad == known, f"non-finite outputs (function, case): {bad}; known: {known}"
 
-    # 2. one tuning step: finite, never worse, knot times still increasing
+    # 2. one tuning step: finite, never worse, knot times still increasing. "Never worse" is
+    # js.energy (the "acceleration" objective) recomputed in the report's program on the input
+    # and on the returned spline, not the tuner's own loss record; exactly, no slack.
     stopped = [("tune status 3", names[c]) for c in np.flatnonzero(out["tune_status"] == 3)]
     known = [k for k in KNOWN_NONFINITE.get((name, dtype), []) if k[0] == "tune status 3"]
-    assert stopped == known, f"tune met a non-finite objective or gradient: {stopped}"
-    loss = out["tune_loss"]
-    assert np.all(loss[:, -1] <= loss[:, 0]), [names[c] for c in np.flatnonzero(
-        loss[:, -1] > loss[:, 0])]
-    assert np.all(np.diff(out["tuned_times"], axis=-1) > 0)
+    if stopped != known:
+        failed.append(("tune met a non-finite objective or gradient", stopped))
+    before, after = out["energy"].astype(np.float64), out["tuned_energy"].astype(np.float64)
+    worse = [names[c] for c in np.flatnonzero(~(after <= before))]
+    if worse != KNOWN_TUNE_WORSE.get((name, dtype), []):
+        failed.append(("tune increased js.energy", [
+            (names[c], before[c], after[c], int(out["tune_steps"][c]))
+            for c in np.flatnonzero(~(after <= before))]))
+    if not np.all(np.diff(out["tuned_times"], axis=-1) > 0):
+        failed.append(("tuned knot times not increasing", out["tuned_times"]))
 
-    out64 = out if dtype == "float64" else ref
-    kappa = conditioning(name, data, out64)
+    geo = segments(name, data)
+    kappa = _per_query(geo["kappa"])
     eps = EPS[dtype]
-    cut = np.array([c in _cut_locus(name, dtype) for c in names])[:, None]
+    cut = _per_query(cut_segments(name, dtype, names))
 
-    # 3. interpolation conditions at the knots (ends included)
+    # 3. interpolation conditions at the knots (ends included), each with the κ and sizes of
+    # the segment it is evaluated on (SEGMENT)
     knot_vals = _rotations(name, _tmap(lambda a: a[:, :4], out["value"]))
     want = _rotations(name, points)
-    r = _ratio(_query_err(knot_vals, want, n), eps, kappa[:, :4], _query_scale(want, n))
-    assert _record(name, dtype, "knot values", r, names) <= C["knot values"], RATIOS
+    bound("knot values", _ratio(_query_err(knot_vals, want, n), eps, kappa[:, :4],
+                                _per_query(geo["value"])[:, :4]), C["knot values"])
     knot_vel = _tmap(lambda a: a[:, :4], out["velocity"])
-    r = _ratio(_query_err(knot_vel, vel, n), eps, kappa[:, :4], _query_scale(vel, n))
-    assert _record(name, dtype, "knot velocities", r, names) <= C["knot velocities"], RATIOS
+    bound("knot velocities", _ratio(_query_err(knot_vel, vel, n), eps, kappa[:, :4],
+                                    _per_query(geo["knot_velocity"])[:, :4]),
+          C["knot velocities"])
 
     # 4. on the manifold
     err = np.asarray(jax.vmap(jax.vmap(man.point_error))(
         _tmap(lambda a: jnp.asarray(a, jnp.float64), out["value"])))
-    r = _ratio(err, eps, kappa, 1.0)
-    assert _record(name, dtype, "on manifold", r, names) <= C["on_manifold"], RATIOS
+    bound("on manifold", _ratio(err, eps, kappa, 1.0), C["on_manifold"])
 
-    # 5. accuracy: float64 against mpmath, float32 against float64 of the same data
+    # 5. accuracy: float64 against mpmath (scale 1 + the largest reference entry on the
+    # segment), float32 against float64 of the same data (sizes from the data, `segments`)
     if dtype == "float64":
-        mpv = reference_values(name, data, names)
+        mpv = _tmap(np.nan_to_num, reference_values(name, data, cut_segments(name, dtype, names)))
         inner = _rotations(name, _tmap(lambda a: a[:, 4:], out["value"]))
-        err = _query_err(inner, _tmap(lambda a: np.nan_to_num(a), mpv), n)
-        r = _ratio(err, eps, kappa[:, 4:], _query_scale(mpv if not cut.any() else inner, n))
-        assert _record(name, dtype, "values vs mpmath", r, names, ~cut) <= C["reference"], \
-            RATIOS
+        size = np.max(np.stack([np.abs(x).reshape(n, 3, -1).max(-1) for x in _leaves(mpv)]), 0)
+        bound("values vs mpmath", _ratio(_query_err(inner, mpv, n), eps, kappa[:, 4:],
+                                         1.0 + np.repeat(size, 3, axis=1)),
+              C["reference"], ~cut[:, 4:])
     else:
-        for key in ("value", "velocity"):
+        for key, scale in (("value", geo["value"]), ("velocity", geo["velocity"])):
             a, b = out[key], ref[key]
             if key == "value":
                 a, b = _rotations(name, a), _rotations(name, b)
-            r = _ratio(_query_err(a, b, n), eps, kappa, _query_scale(b, n))
-            assert _record(name, dtype, f"{key} vs float64", r, names, ~cut) <= C["float32"], \
-                RATIOS
+            bound(f"{key} vs float64", _ratio(_query_err(a, b, n), eps, kappa, _per_query(scale)),
+                  C["float32"], ~cut)
 
     # 6. a quaternion sign flip between knots is the same rotation: the same curve
     if name == "so3_quat":
         g, f = names.index("generic"), names.index("sign_flip")
         rot = _rotations(name, out["value"])
-        err = np.abs(rot[f] - rot[g]).max()
-        assert err <= C["knot values"] * eps * float(np.max(kappa[g])), err
+        err = np.abs(rot[f] - rot[g]).reshape(1, 13, -1).max(-1)
+        bound("sign flip", _ratio(err, eps, kappa[g:g + 1], 1.0), C["knot values"])
+
+    request.node.user_properties.append(
+        ("ratios", {k[2]: v for k, v in RATIOS.items() if k[:2] == (name, dtype)}))
+    assert not failed, failed

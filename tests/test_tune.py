@@ -122,6 +122,24 @@ def test_tuned_curve_interpolates_and_times_stay_ordered():
     np.testing.assert_array_equal(tuned.points, s.points)
 
 
+def test_no_step_returns_the_input_bitwise():
+    """When no step changes the parameters (here: converged at the start, rtol = 1e30), tune
+    returns its input's knot times and velocities bit for bit, not their round trip through
+    the gap parameters (which moved float32 knot times of h = 1e-6 by an ulp and raised
+    E ∝ h⁻³; tests/test_edge_matrix.py, case "short")."""
+    rng = np.random.default_rng(3)  # the edge matrix's "short" knots, h = 1e-6 first
+    short = js.interpolate(np.array([0, 1e-6, 1, 2], np.float32),
+                           rng.normal(size=(4, 2)).astype(np.float32),
+                           rng.normal(size=(4, 2)).astype(np.float32), m=2)
+    for s in (_problem(10), short):
+        tuned, hist = js.tune(s, "acceleration", free=("velocities", "times"), steps=80,
+                              rtol=1e30)
+        assert int(hist.num_steps) == 0
+        np.testing.assert_array_equal(tuned.times, s.times)
+        np.testing.assert_array_equal(tuned.velocities, s.velocities)
+        assert float(js.energy(tuned, 2)) == float(js.energy(s, 2))
+
+
 def test_vmap_equals_individual_runs():
     """Three problems tuned in one vmapped call equal the three single runs (1e-9)."""
     problems = [_problem(seed) for seed in (20, 21, 22)]
