@@ -29,7 +29,9 @@ Conventions
   On SO3 and SO(d) (the Frobenius metric is bi-invariant) and on spheres these are the
   Levi-Civita derivatives. SE3 has no bi-invariant metric: there the same formulas use SE3's
   ``project`` (the se(3) part of a p⁻¹, spatial convention) and ``inner`` (the Euclidean
-  norm of twists): a well-defined objective, not a Riemannian covariant derivative.
+  norm of twists): a well-defined objective, not a Riemannian covariant derivative. For
+  example a screw motion exp(tξ)g, ξ = (ω, v), has V_2 = (0, ω × v) and E_2 = ‖ω × v‖² T:
+  its acceleration energy depends on where the origin is (tests/test_energy_reference.py).
 * Objectives are evaluated on the (segment, τ) grid: fixed nodes per segment, each from its
   segment's two frames (no knot search).
 
