@@ -14,7 +14,8 @@ condition (the points at the knot times) exact by construction:
   points fixed, ``"jerk"`` and free accelerations give the analogue of a natural spline.
 * ``"times"``: the interior knot times, as
   t_j = t_0 + Σ_{i<j} h_i with h = softmax(θ) · (t_{n−1} − t_0): the endpoints are fixed and
-  the times strictly increasing for every θ. θ starts at log h.
+  the times strictly increasing for every θ. θ starts at log h. (Evaluated as the input's
+  times plus the change of this map from θ_0, so that the start is the input bit for bit.)
 * ``"smoothing"``: the parameters of the learnable family φ' ∝ τ^m (1−τ)^m g(τ)²
   (:func:`jaxspline.learnable_smoothing`); a spline with the paper's φ_m is first converted to
   that family with params [1, 0, ..., 0] (the same φ) of degree ``smoothing_degree``.
@@ -132,8 +133,15 @@ def _prepare(spline: Spline, free, free_ends: bool, smoothing_degree: int):
     return params, spline
 
 
-def _merge(params, base: Spline, free_ends: bool) -> Spline:
-    """The spline of the free parameters ``params`` (see the module docstring)."""
+def _merge(params, params0, base: Spline, free_ends: bool) -> Spline:
+    """The spline of the free parameters ``params`` (see the module docstring).
+
+    Knot times and velocities are written as the input's plus the change of their maps from
+    ``params0`` (the parameters of ``base``): ``t + (T(u) − T(u0))``, ``v + (P(w) − P(w0))``.
+    The maps (gaps from a softmax, then a cumulative sum; the projection onto the tangent
+    space) round: written directly, the input came back moved by an ulp (a float32 knot time
+    1e-6 as 9.999998e-7, raising an energy ∝ h⁻³ by 1e-6 with no step taken). This form
+    gives the input bit for bit at ``params0`` and the same derivatives everywhere."""
     changes = {}
     if "smoothing" in params:
         changes["smoothing"] = Smoothing(base.smoothing.m, None, params["smoothing"])
@@ -145,7 +153,11 @@ def _merge(params, base: Spline, free_ends: bool) -> Spline:
             continue
         pts = base.points if free_ends else jax.tree.map(lambda x: x[1:-1], base.points)
         if j == 1 and not isinstance(man, Euclidean):
-            u = jax.vmap(lambda p, w: man.project(p, man.to_ambient(p, w)))(pts, u)
+            def tangent(w, pts=pts):
+                return jax.vmap(lambda p, x: man.project(p, man.to_ambient(p, x)))(pts, w)
+
+            u = jax.tree.map(lambda a, b, c: a + (b - c), params0[name], tangent(u),
+                             tangent(params0[name]))
         if not free_ends:
             u = jax.tree.map(
                 lambda v, w: jnp.concatenate([v[:1], w, v[-1:]], axis=0), derivatives[j - 1], u
@@ -155,9 +167,13 @@ def _merge(params, base: Spline, free_ends: bool) -> Spline:
         changes["derivatives"] = tuple(derivatives)
     if "times" in params:
         t = base.times
-        h = jax.nn.softmax(params["times"]) * (t[-1] - t[0])
-        times = t[0] + jnp.concatenate([jnp.zeros((1,), t.dtype), jnp.cumsum(h)])
-        changes["times"] = times.at[-1].set(t[-1])
+
+        def times_of(u):
+            h = jax.nn.softmax(u) * (t[-1] - t[0])
+            return t[0] + jnp.concatenate([jnp.zeros((1,), t.dtype), jnp.cumsum(h)])
+
+        times = t + (times_of(params["times"]) - times_of(params0["times"]))
+        changes["times"] = times.at[0].set(t[0]).at[-1].set(t[-1])
     return base.replace(**changes)
 
 
@@ -433,7 +449,7 @@ def _report_if(flag, token, step, loss, grad_norm):
 def _run(params0, base, rtol, atol, ftol, token, *, objective, free_ends, optimizer, steps,
          every):
     def loss(params):
-        return objective(_merge(params, base, free_ends))
+        return objective(_merge(params, params0, base, free_ends))
 
     report = _Reporter(token, every) if every else None
     if optimizer is None or isinstance(optimizer, _LBFGS):
@@ -447,24 +463,7 @@ def _run(params0, base, rtol, atol, ftol, token, *, objective, free_ends, optimi
         loss=c["loss"], grad_norm=c["gnorm"], num_steps=c["k"], converged=c["converged"],
         status=c["status"],
     )
-    return _unless_unchanged(c["x"], params0, base, free_ends), history
-
-
-def _unless_unchanged(params, params0, base: Spline, free_ends: bool) -> Spline:
-    """``_merge(params, ...)``, but the input's knot times and derivatives, bit for bit, when
-    no step changed the parameters: the round trip times -> gaps -> softmax -> times and the
-    re-projection of tangents move them by an ulp, which in float32 at h = 1e-6 raised the
-    energy (∝ h⁻³) by 1e-6 relative with no step taken."""
-    tuned = _merge(params, base, free_ends)
-    same = [jnp.all(a == b) for a, b in
-            zip(jax.tree.leaves(params), jax.tree.leaves(params0), strict=True)]
-    unchanged = jnp.all(jnp.stack(same)) if same else jnp.asarray(True)
-
-    def keep(old, new):
-        return jax.tree.map(lambda a, b: jnp.where(unchanged, a, b), old, new)
-
-    return tuned.replace(times=keep(base.times, tuned.times),
-                         derivatives=keep(base.derivatives, tuned.derivatives))
+    return _merge(c["x"], params0, base, free_ends), history
 
 
 def tune(
