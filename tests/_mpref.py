@@ -227,14 +227,9 @@ def quaternion_log(q):
     return (2 * mp.atan2(s, q[0]) / s) * mp.matrix([q[1], q[2], q[3]])
 
 
-def so3_exp(w):
-    """Rodrigues' rotation matrix of a 3-vector ω."""
-    return _so3_exp(w)
-
-
-def so3_log(r):
-    """vee(log r) of a 3x3 mp.matrix (skew part and an atan2 angle)."""
-    return _so3_log(r)
+#: Rodrigues' rotation matrix of a 3-vector ω; vee(log r) of a 3x3 mp.matrix (skew part and
+#: an atan2 angle): the Reference's own maps, under public names.
+so3_exp, so3_log = _so3_exp, _so3_log
 
 
 def se3_exp(xi):

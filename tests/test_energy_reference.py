@@ -64,7 +64,7 @@ import jax.numpy as jnp
 import mpmath as mp
 import numpy as np
 import pytest
-from _mpref import Reference, _se3_exp, _so3_exp
+from _mpref import Reference, _se3_exp, so3_exp
 from scipy.spatial.transform import Rotation
 
 import jaxspline as js
@@ -353,7 +353,7 @@ def test_reference_geometry_on_closed_form_curves():
     a, b = mp.matrix([0.3, -0.7, 0.5]), mp.matrix([0.9, 0.2, -0.4])
 
     def coning(t):
-        return _so3_exp(t * a) * _so3_exp(t * b)
+        return so3_exp(t * a) * so3_exp(t * b)
 
     for t in (_F(0), _F("0.37")):
         d = _derivatives(coning, t)
@@ -362,7 +362,7 @@ def test_reference_geometry_on_closed_form_curves():
             assert mp.norm(x - y) <= REF_TOL * (1 + mp.norm(y))
         wrong = _so3_fields(d, sign=-1)[2]
         assert mp.norm(wrong - ambient[2]) > 1e-2
-        wb = _so3_exp(-t * b) * a + b
+        wb = so3_exp(-t * b) * a + b
         assert mp.norm(body[0] - wb) <= REF_TOL
         assert mp.norm(body[1] + _cross(b, wb)) <= REF_TOL
     w0 = a + b
