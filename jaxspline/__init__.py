@@ -7,6 +7,7 @@ generation on Riemannian manifolds", J. Comput. Appl. Math. 194 (2006) 177–191
 from importlib.metadata import PackageNotFoundError as _PackageNotFoundError
 from importlib.metadata import version as _version
 
+from ._compile import COMPILER_OPTIONS as COMPILER_OPTIONS
 from ._estimate import estimate_derivatives as estimate_derivatives
 from ._fast import evaluate_chunked as evaluate_chunked
 from ._fast import sample_uniform as sample_uniform
@@ -51,6 +52,7 @@ except _PackageNotFoundError:  # not installed (e.g. imported from a source chec
 del _PackageNotFoundError, _version
 
 __all__ = [
+    "COMPILER_OPTIONS",
     "Euclidean",
     "FitInfo",
     "Manifold",

@@ -257,10 +257,10 @@ _JET = []
 
 def _euclidean_jet(spline, t, order):
     """[s, s', ..., s^(order)] at t in one jitted program (R^d)."""
-    import jax
+    from ._compile import jit
 
     if not _JET:
-        _JET.append(jax.jit(_jet_impl, static_argnums=2))
+        _JET.append(jit(_jet_impl, static_argnums=2))
     return [np.asarray(x) for x in _JET[0](spline, t, order)]
 
 
@@ -285,8 +285,10 @@ def evaluate(spline, t) -> dict:
     methods one by one costs about three times as long."""
     import jax
 
+    from ._compile import jit
+
     if not _EVALUATE:
-        _EVALUATE.append(jax.jit(_evaluate_impl))
+        _EVALUATE.append(jit(_evaluate_impl))
     out = _EVALUATE[0](spline, jax.numpy.asarray(t, dtype=spline.dtype))
     return jax.tree.map(np.asarray, out)
 

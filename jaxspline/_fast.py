@@ -32,6 +32,7 @@ import functools
 import jax
 import jax.numpy as jnp
 
+from ._compile import jit
 from ._knots import locate
 from ._two_step import segment_columns, segment_point
 
@@ -179,7 +180,7 @@ def row_value(spline, t):
     return jax.tree.map(lambda x: x.reshape(*shape, *x.shape[1:]), out)
 
 
-@functools.partial(jax.jit, static_argnums=2)
+@functools.partial(jit, static_argnums=2)
 def _jit_value(spline, t, block):
     return value(spline, t, block)
 
@@ -310,12 +311,12 @@ def sample_value(spline, num_per_segment: int, endpoint: bool = True, block: int
     return out
 
 
-@functools.partial(jax.jit, static_argnums=(1, 2))
+@functools.partial(jit, static_argnums=(1, 2))
 def _jit_sample(spline, num, endpoint):
     return sample_value(spline, num, endpoint)
 
 
-@functools.partial(jax.jit, static_argnums=(1, 2), donate_argnums=3)
+@functools.partial(jit, static_argnums=(1, 2), donate_argnums=3)
 def _jit_sample_into(spline, num, endpoint, out):
     return sample_value(spline, num, endpoint, out=out)
 

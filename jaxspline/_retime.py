@@ -43,6 +43,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._compile import jit
 from ._jets import arithmetic, covariant_derivatives, segment_jet
 from ._objectives import _safe_sqrt
 from .manifolds import SE3, Euclidean, Product
@@ -118,7 +119,7 @@ def _point_norms(man, jet):
             jnp.stack([_safe_sqrt(man.inner(jet[0], v2, v2))]))
 
 
-@jax.jit
+@jit
 def _segment_peaks(spline, tau):
     """Per segment and channel, the peak speed and acceleration at the local parameters
     ``tau`` (q,): two (n − 1, C)."""

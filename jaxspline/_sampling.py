@@ -39,9 +39,9 @@ _JIT_EVALUATE = None
 def _jit_evaluate():
     global _JIT_EVALUATE
     if _JIT_EVALUATE is None:
-        import jax
+        from ._compile import jit
 
-        _JIT_EVALUATE = jax.jit(_evaluate_chunk, static_argnums=2)
+        _JIT_EVALUATE = jit(_evaluate_chunk, static_argnums=2)
     return _JIT_EVALUATE
 
 

@@ -34,6 +34,8 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from ._compile import jit
+
 __all__ = ["shard_batch", "shard_evaluate", "batch_mesh", "stack"]
 
 _AXIS = "batch"
@@ -88,7 +90,7 @@ def _compiled(fn, mesh, num_args):
         # tune loops) would otherwise need pcast annotations.
         check_vma=False,
     )
-    return jax.jit(mapped)
+    return jit(mapped)
 
 
 def shard_batch(fn, batch, *args, mesh: Mesh | None = None):

@@ -24,6 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _fast, _taylor
+from ._compile import jit
 from ._jets import arithmetic, covariant_derivatives, segment_jet, velocity_derivatives
 from ._knots import locate
 from ._smoothing import Smoothing
@@ -367,17 +368,17 @@ class Spline:
         return PPoly(c, np.asarray(self.times), extrapolate=mode)
 
 
-@functools.partial(jax.jit, static_argnums=(2, 3))
+@functools.partial(jit, static_argnums=(2, 3))
 def _jit_evaluate(spline, t, order, layout):
     return spline._derivative(t, order, layout)
 
 
-@functools.partial(jax.jit, static_argnums=2)
+@functools.partial(jit, static_argnums=2)
 def _jit_covariant(spline, t, order):
     return spline._covariant(t, order)
 
 
-@functools.partial(jax.jit, static_argnums=2)
+@functools.partial(jit, static_argnums=2)
 def _jit_velocity_jet(spline, t, order):
     return spline._velocity_jet(t, order)
 
@@ -658,7 +659,7 @@ def _first(bad):
     return ~jnp.any(bad), jnp.argmax(bad)
 
 
-@jax.jit
+@jit
 def _value_flags(spline):
     """(ok, knot) pairs for every value condition; arrays, usable under jit and vmap."""
     man = spline.manifold

@@ -40,6 +40,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from ._compile import jit
 from ._objectives import get_objective
 from ._smoothing import Smoothing, smoothing
 from ._spline import Spline, _is_concrete
@@ -444,7 +445,7 @@ def _report_if(flag, token, step, loss, grad_norm):
 
 
 @functools.partial(
-    jax.jit, static_argnames=("objective", "free_ends", "optimizer", "steps", "every")
+    jit, static_argnames=("objective", "free_ends", "optimizer", "steps", "every")
 )
 def _run(params0, base, rtol, atol, ftol, token, *, objective, free_ends, optimizer, steps,
          every):

@@ -6,12 +6,13 @@ import jaxspline as js
 import jaxspline.io
 
 PUBLIC = {
-    "Euclidean", "FitInfo", "Manifold", "OBJECTIVES", "Product", "RetimeInfo", "SE3", "SO",
-    "SO3", "Smoothing", "Sphere", "Spline", "TuneHistory", "acceleration_limit_penalty",
-    "arc_length", "batch_mesh", "energy", "estimate_derivatives", "evaluate_chunked", "fit",
-    "get_objective", "interpolate", "learnable_smoothing", "peak_acceleration", "peak_speed",
-    "retime", "sample_uniform", "shard_batch", "shard_evaluate", "smoothing",
-    "speed_limit_penalty", "stack", "total_time", "tune", "uniform_times", "validate",
+    "COMPILER_OPTIONS", "Euclidean", "FitInfo", "Manifold", "OBJECTIVES", "Product",
+    "RetimeInfo", "SE3", "SO", "SO3", "Smoothing", "Sphere", "Spline", "TuneHistory",
+    "acceleration_limit_penalty", "arc_length", "batch_mesh", "energy", "estimate_derivatives",
+    "evaluate_chunked", "fit", "get_objective", "interpolate", "learnable_smoothing",
+    "peak_acceleration", "peak_speed", "retime", "sample_uniform", "shard_batch",
+    "shard_evaluate", "smoothing", "speed_limit_penalty", "stack", "total_time", "tune",
+    "uniform_times", "validate",
 }
 IO = {"TRAJECTORY_FORMATS", "POSE_TOL", "DERIVATIVE_SOURCES", "detect_format",
       "read_trajectory", "write_trajectory", "read_times", "pose_manifold",
@@ -42,3 +43,42 @@ def test_design_contract_names_exist():
         assert hasattr(s, name), name
     phi = js.smoothing(3)
     assert phi.coefficients.shape == (8,) and float(phi(1.0)) == 1.0
+
+
+def test_every_program_jaxspline_jits_takes_its_compiler_options():
+    """jaxspline jits its own programs only through ``jaxspline._compile.jit`` (so every one
+    takes :data:`jaxspline.COMPILER_OPTIONS`): no ``jax.jit`` in the code of any other module
+    (docstrings may name it), and the helper passes the options."""
+    import ast
+    import pathlib
+
+    import jax
+
+    root = pathlib.Path(js.__file__).parent
+    found = []
+    for path in sorted(root.rglob("*.py")):
+        if path.name == "_compile.py":
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if (isinstance(node, ast.Attribute) and node.attr == "jit"
+                    and isinstance(node.value, ast.Name) and node.value.id == "jax"):
+                found.append(f"{path.relative_to(root)}:{node.lineno}")
+    assert not found, found
+    assert js.COMPILER_OPTIONS == {"xla_cpu_use_fusion_emitters": False}
+    from jaxspline._compile import jit
+
+    calls = []
+    original = jax.jit
+    try:
+        jax.jit = lambda fun, **kw: calls.append(kw) or original(fun, **kw)
+        f = jit(lambda x: 2.0 * x)
+        g = jit(static_argnums=1)(lambda x, n: n * x)
+    finally:
+        jax.jit = original
+    top = {"compiler_options": js.COMPILER_OPTIONS}
+    assert calls == [top, {}, dict(top, static_argnums=1), {"static_argnums": 1}]
+    # called eagerly it compiles with the options; under a transformation (where JAX refuses
+    # compiler options on a nested jit) as a plain jit
+    assert float(f(1.0)) == 2.0 and float(jax.jit(f)(1.0)) == 2.0
+    assert float(jax.grad(lambda x: g(x, 3))(1.0)) == 3.0
+    assert f.top._cache_size() == 1  # the eager call; the nested one is traced inline

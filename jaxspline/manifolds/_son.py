@@ -37,6 +37,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
+from .._compile import jit
 from .._numerics import safe_atan2_angle
 from ._base import Array
 from ._lie import MatrixLieGroup, matmul, nearest_rotation, rotation_error
@@ -114,7 +115,7 @@ def expm_skew(a: Array) -> Array:
     return lax.fori_loop(0, _MAX_SQUARINGS, square, x)
 
 
-@functools.partial(jax.jit, static_argnames=("return_margin",))
+@functools.partial(jit, static_argnames=("return_margin",))
 def log_orthogonal(r: Array, *, return_margin: bool = False):
     """Principal matrix logarithm of a rotation matrix, (d, d) -> (d, d) skew, any d >= 2.
 

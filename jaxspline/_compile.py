@@ -1,0 +1,51 @@
+"""How jaxspline compiles its own programs: :func:`jit`, ``jax.jit`` with :data:`COMPILER_OPTIONS`.
+
+Every program jaxspline jits itself at the top level (an eager ``spline(t)``, ``js.tune``,
+``js.fit``, ``js.retime``, ``js.sample_uniform``, ...) is compiled with these XLA options. A
+program the user jits (``jax.jit(jax.grad(...))`` around jaxspline calls) is compiled with
+the user's options: jaxspline's functions are inlined into it. To give those programs the
+same options, pass them to ``jax.jit(f, compiler_options=js.COMPILER_OPTIONS)``, or set
+``XLA_FLAGS=--xla_cpu_use_fusion_emitters=false`` before JAX starts.
+
+``xla_cpu_use_fusion_emitters = False``: XLA:CPU's MLIR fusion emitters (its default) build
+an MLIR context and pipeline per fused kernel; jaxspline's programs are many small kernels
+(a spline's formulas on a few columns), and the classic LLVM IR emitters compile them
+30–40% faster and run them as fast or faster. Measured (2-core CPU, float64, first call of
+``spline(t)`` on 10^6 queries, 101 knots; SO3 / SE3 / S^2 / R^3): compile plus run 1.57 /
+2.63 / 1.86 / 0.56 s with the default, 1.15 / 1.71 / 1.06 / 0.39 s with this option;
+steady-state 167 / 312 / 198 / 28 ms against 177 / 264 / 146 / 16 ms (benchmarks/README.md,
+"Compile options"). The option is a field of XLA's debug options that only the CPU
+compiler reads.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+
+__all__ = ["COMPILER_OPTIONS", "jit"]
+
+#: XLA options for every program jaxspline jits itself (module docstring).
+COMPILER_OPTIONS: dict = {"xla_cpu_use_fusion_emitters": False}
+
+
+def jit(fun=None, /, **kwargs):
+    """``jax.jit(fun, **kwargs)`` that compiles with :data:`COMPILER_OPTIONS` when called at
+    the top level (every array argument concrete), and as a plain nested ``jax.jit`` when
+    called under a transformation (any argument a tracer: inside a user's ``jax.jit``,
+    ``jax.grad``, ``jax.vmap``, ...), where JAX does not accept compiler options and the
+    enclosing program's options apply. Usable as a decorator with or without arguments
+    (``@jit`` or ``@functools.partial(jit, static_argnums=1)``)."""
+    if fun is None:
+        return functools.partial(jit, **kwargs)
+    top = jax.jit(fun, compiler_options=COMPILER_OPTIONS, **kwargs)
+    nested = jax.jit(fun, **kwargs)
+
+    @functools.wraps(fun)
+    def call(*args, **kw):
+        traced = any(isinstance(x, jax.core.Tracer) for x in jax.tree.leaves((args, kw)))
+        return (nested if traced else top)(*args, **kw)
+
+    call.top, call.nested = top, nested
+    return call
