@@ -26,17 +26,24 @@ import jax
 
 __all__ = ["COMPILER_OPTIONS", "jit"]
 
+try:  # True when no trace is active (JAX has no public name for it)
+    from jax._src.core import trace_state_clean as _at_top_level
+except ImportError:  # pragma: no cover - a JAX without it: never pass the options
+
+    def _at_top_level() -> bool:
+        return False
+
 #: XLA options for every program jaxspline jits itself (module docstring).
 COMPILER_OPTIONS: dict = {"xla_cpu_use_fusion_emitters": False}
 
 
 def jit(fun=None, /, **kwargs):
     """``jax.jit(fun, **kwargs)`` that compiles with :data:`COMPILER_OPTIONS` when called at
-    the top level (every array argument concrete), and as a plain nested ``jax.jit`` when
-    called under a transformation (any argument a tracer: inside a user's ``jax.jit``,
-    ``jax.grad``, ``jax.vmap``, ...), where JAX does not accept compiler options and the
-    enclosing program's options apply. Usable as a decorator with or without arguments
-    (``@jit`` or ``@functools.partial(jit, static_argnums=1)``)."""
+    the top level (no transformation active), and as a plain nested ``jax.jit`` when called
+    under one (inside a user's ``jax.jit``, ``jax.grad``, ``jax.vmap``, ``lax.cond``, ...,
+    whatever its arguments: closed-over concrete arrays included), where JAX does not accept
+    compiler options and the enclosing program's options apply. Usable as a decorator with
+    or without arguments (``@jit`` or ``@functools.partial(jit, static_argnums=1)``)."""
     if fun is None:
         return functools.partial(jit, **kwargs)
     top = jax.jit(fun, compiler_options=COMPILER_OPTIONS, **kwargs)
@@ -44,8 +51,7 @@ def jit(fun=None, /, **kwargs):
 
     @functools.wraps(fun)
     def call(*args, **kw):
-        traced = any(isinstance(x, jax.core.Tracer) for x in jax.tree.leaves((args, kw)))
-        return (nested if traced else top)(*args, **kw)
+        return (top if _at_top_level() else nested)(*args, **kw)
 
     call.top, call.nested = top, nested
     return call

@@ -2,6 +2,8 @@
 visible decision, made here and in CHANGELOG.md. The names of the design's public contract
 (shared/DESIGN.md, outside this repository; copied into CONTRACT below) are among them."""
 
+import numpy as np
+
 import jaxspline as js
 import jaxspline.io
 
@@ -78,7 +80,17 @@ def test_every_program_jaxspline_jits_takes_its_compiler_options():
     top = {"compiler_options": js.COMPILER_OPTIONS}
     assert calls == [top, {}, dict(top, static_argnums=1), {"static_argnums": 1}]
     # called eagerly it compiles with the options; under a transformation (where JAX refuses
-    # compiler options on a nested jit) as a plain jit
+    # compiler options on a nested jit) as a plain jit, also when every argument is a concrete
+    # array closed over by the enclosing function
     assert float(f(1.0)) == 2.0 and float(jax.jit(f)(1.0)) == 2.0
     assert float(jax.grad(lambda x: g(x, 3))(1.0)) == 3.0
+    c = jax.numpy.ones(2)
+    assert list(jax.jit(lambda: f(c))()) == [2.0, 2.0]
+    assert list(jax.vmap(lambda x: f(c)[0] * x)(c)) == [2.0, 2.0]
+    assert float(jax.grad(lambda x: f(c)[0] * x)(1.0)) == 2.0
+    s = js.interpolate([0.0, 1.0, 2.0], [[0.0, 0.0], [1.0, 1.0], [2.0, 0.0]], m=2)
+    t = jax.numpy.asarray([0.5, 1.5], s.dtype)
+    np.testing.assert_array_equal(jax.jit(lambda: s(t))(), s(t))
+    np.testing.assert_array_equal(jax.jit(lambda: js.sample_uniform(s, 5))(),
+                                  js.sample_uniform(s, 5))
     assert f.top._cache_size() == 1  # the eager call; the nested one is traced inline
