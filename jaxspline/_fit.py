@@ -37,7 +37,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._compile import jit
+from ._compile import LOOP_COMPILER_OPTIONS, jit
 from ._estimate import estimate_derivatives
 from ._objectives import energy
 from ._spline import as_arrays, interpolate
@@ -108,7 +108,7 @@ def _rho(kind, sq, delta):
     return delta**2 * jnp.log1p(sq / delta**2)
 
 
-@functools.partial(jit,
+@functools.partial(jit, compiler_options=LOOP_COMPILER_OPTIONS,
                    static_argnames=("m", "manifold", "robust", "steps", "smooth", "periodic",
                                     "auto_delta"))
 def _run(points0, derivs0, knots, seg, tau, ys, w, lam, delta, rtol, *, m, manifold, robust,

@@ -40,7 +40,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from ._compile import jit
+from ._compile import LOOP_COMPILER_OPTIONS, jit
 from ._objectives import get_objective
 from ._smoothing import Smoothing, smoothing
 from ._spline import Spline, _is_concrete
@@ -445,7 +445,8 @@ def _report_if(flag, token, step, loss, grad_norm):
 
 
 @functools.partial(
-    jit, static_argnames=("objective", "free_ends", "optimizer", "steps", "every")
+    jit, compiler_options=LOOP_COMPILER_OPTIONS,
+    static_argnames=("objective", "free_ends", "optimizer", "steps", "every"),
 )
 def _run(params0, base, rtol, atol, ftol, token, *, objective, free_ends, optimizer, steps,
          every):

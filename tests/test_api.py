@@ -67,7 +67,8 @@ def test_every_program_jaxspline_jits_takes_its_compiler_options():
                 found.append(f"{path.relative_to(root)}:{node.lineno}")
     assert not found, found
     assert js.COMPILER_OPTIONS == {"xla_cpu_use_fusion_emitters": False}
-    from jaxspline._compile import jit
+    from jaxspline import _fit, _spline, _tune
+    from jaxspline._compile import LOOP_COMPILER_OPTIONS, jit
 
     calls = []
     original = jax.jit
@@ -75,10 +76,16 @@ def test_every_program_jaxspline_jits_takes_its_compiler_options():
         jax.jit = lambda fun, **kw: calls.append(kw) or original(fun, **kw)
         f = jit(lambda x: 2.0 * x)
         g = jit(static_argnums=1)(lambda x, n: n * x)
+        jit(lambda x: x, compiler_options=LOOP_COMPILER_OPTIONS)
     finally:
         jax.jit = original
     top = {"compiler_options": js.COMPILER_OPTIONS}
-    assert calls == [top, {}, dict(top, static_argnums=1), {"static_argnums": 1}]
+    assert calls == [top, {}, dict(top, static_argnums=1), {"static_argnums": 1},
+                     {"compiler_options": LOOP_COMPILER_OPTIONS}, {}]
+    assert LOOP_COMPILER_OPTIONS == dict(js.COMPILER_OPTIONS, xla_disable_hlo_passes=(
+        "while-loop-invariant-code-motion,simplify-while-loops"))
+    assert _tune._run.compiler_options is _fit._run.compiler_options is LOOP_COMPILER_OPTIONS
+    assert _spline._jit_evaluate.compiler_options is js.COMPILER_OPTIONS
     # called eagerly it compiles with the options; under a transformation (where JAX refuses
     # compiler options on a nested jit) as a plain jit, also when every argument is a concrete
     # array closed over by the enclosing function
