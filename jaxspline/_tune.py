@@ -373,7 +373,11 @@ def _lbfgs_loop(loss, params0, steps, rtol, atol, ftol, report, settings: _LBFGS
 
 def _optax_loop(loss, params0, steps, rtol, atol, report, optimizer):
     """A ``lax.scan`` of ``steps`` steps of a user optax optimizer (one value_and_grad per step;
-    extra arguments value/grad/value_fn are passed, so ``optax.lbfgs()`` works too)."""
+    extra arguments value/grad/value_fn are passed, so ``optax.lbfgs()`` works too).
+
+    The scan runs ``steps + 1`` iterations and the last one only evaluates the final point, so
+    the objective's value-and-gradient is compiled once (in the scan body), not a second time
+    after it."""
     vg = jax.value_and_grad(loss)
     opt = optax.with_extra_args_support(optimizer)
     norm = optax.tree_utils.tree_norm
@@ -385,7 +389,7 @@ def _optax_loop(loss, params0, steps, rtol, atol, report, optimizer):
         threshold = jnp.where(i == 0, _threshold(rtol, atol, f, gnorm, c["x"]),
                               c["threshold"])
         converged = finite & (gnorm <= threshold)
-        stop = c["done"] | converged | ~finite
+        stop = c["done"] | converged | ~finite | (i == steps)  # the last: evaluation only
         # A non-finite iterate: go back to the previous one.
         x = _tree_where(finite, c["x"], c["prev"])
         updates, state = opt.update(g, c["state"], x, value=f, grad=g, value_fn=loss)
@@ -393,33 +397,22 @@ def _optax_loop(loss, params0, steps, rtol, atol, report, optimizer):
         x_new = _tree_where(stop, x, x_new)
         state = _tree_where(stop, c["state"], state)
         if report is not None:
-            report(~c["done"] & (i % report.every == 0), i, f, gnorm)
+            report(~c["done"] & (i < steps) & (i % report.every == 0), i, f, gnorm)
         k = c["k"] + jnp.where(stop, 0, 1)
         status = jnp.where(c["done"], c["status"], jnp.where(converged, 1, jnp.where(
             finite, 0, 3))).astype(jnp.int32)
         new = dict(x=x_new, prev=x, state=state, done=stop, k=k, threshold=threshold,
                    status=status)
-        return new, (f, gnorm)
+        return new, (f, gnorm, finite)
 
     carry0 = dict(x=params0, prev=params0, state=opt.init(params0), done=jnp.zeros((), bool),
                   k=jnp.zeros((), jnp.int32), threshold=jnp.zeros((), rtol.dtype),
                   status=jnp.zeros((), jnp.int32))
-    c, (fs, gs) = jax.lax.scan(body, carry0, jnp.arange(steps))
-    f, g = vg(c["x"])
-    gnorm = norm(g)
-    finite = jnp.isfinite(f) & _all_finite(g)
-    x = _tree_where(finite, c["x"], c["prev"])
-    if steps == 0:
-        c["threshold"] = _threshold(rtol, atol, f, gnorm, params0)
-    last_f = fs[-1] if steps else f
-    last_g = gs[-1] if steps else gnorm
-    out = dict(
-        x=x, k=c["k"],
-        status=jnp.where((c["status"] == 0) & finite & (gnorm <= c["threshold"]), 1,
-                         jnp.where(finite, c["status"], 3)).astype(jnp.int32),
-        loss=jnp.concatenate([fs, jnp.where(finite, f, last_f)[None]]),
-        gnorm=jnp.concatenate([gs, jnp.where(finite, gnorm, last_g)[None]]),
-    )
+    c, (fs, gs, ok) = jax.lax.scan(body, carry0, jnp.arange(steps + 1))
+    if steps:  # a non-finite final point (reverted to the previous one) repeats its record
+        fs = fs.at[-1].set(jnp.where(ok[-1], fs[-1], fs[-2]))
+        gs = gs.at[-1].set(jnp.where(ok[-1], gs[-1], gs[-2]))
+    out = dict(x=c["x"], k=c["k"], status=c["status"], loss=fs, gnorm=gs)
     out["converged"] = out["status"] == 1
     return out
 
