@@ -10,7 +10,7 @@ same options, pass them to ``jax.jit(f, compiler_options=js.COMPILER_OPTIONS)``,
 ``xla_cpu_use_fusion_emitters = False``: XLA:CPU's MLIR fusion emitters (its default) build
 an MLIR context and pipeline per fused kernel; jaxspline's programs are many small kernels
 (a spline's formulas on a few columns), and the classic LLVM IR emitters compile them
-30–40% faster and run them as fast or faster. Measured (2-core CPU, float64, first call of
+25–40% faster and run them as fast or faster. Measured (2-core CPU, float64, first call of
 ``spline(t)`` on 10^6 queries, 101 knots; SO3 / SE3 / S^2 / R^3): compile plus run 1.57 /
 2.63 / 1.86 / 0.56 s with the default, 1.15 / 1.71 / 1.06 / 0.39 s with this option;
 steady-state 167 / 312 / 198 / 28 ms against 177 / 264 / 146 / 16 ms (benchmarks/README.md,
