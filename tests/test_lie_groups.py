@@ -829,7 +829,7 @@ def test_log_orthogonal_against_scipy_logm():
             for i, (delta, tols) in enumerate(LOGM_TOL.items()):
                 err = np.abs(got[6 * i : 6 * i + 6] - cases[i][1]).max()
                 assert err < tols[col], (d, dtype, delta, err)
-        if d <= 3:  # the closed forms of SO(2), SO(3)
+        if d <= 4:  # the closed forms of SO(2), SO(3), SO(4)
             so = SO(d)
             got = jax.jit(jax.vmap(lambda r, so=so: so.hat(so.log(so.identity(), r))))(rs)
             want = np.concatenate([c[1] for c in cases])
@@ -940,6 +940,77 @@ def test_log_orthogonal_check_grads():
     r, _ = _rot_angles(3, [1.3], rng)  # the ISS path agrees with the SO3 closed form at d = 3
     np.testing.assert_allclose(log_orthogonal(jnp.asarray(r)), hat3(so3_log(jnp.asarray(r))),
                                atol=1e-13)
+
+
+def _np_qmul(a, b):
+    """Hamilton product of (w, x, y, z) quaternions in numpy (an independent reference)."""
+    aw, av, bw, bv = a[0], a[1:], b[0], b[1:]
+    return np.concatenate([[aw * bw - av @ bv], aw * bv + bw * av + np.cross(av, bv)])
+
+
+def test_so4_quaternion_pairs():
+    """SO(4)'s closed forms (jaxspline/manifolds/_so4.py) against independent references, float64:
+    exp(hat(ξ)) is x ↦ qexp(u) ⊗ x ⊗ conj(qexp(v)) (numpy products, u and v from ξ as the
+    module docstring says) and equals scipy's expm; a matrix is read back into its pair up to
+    the joint sign; the pair bracket is the matrix commutator; the log at rotation angles
+    π − 1e-6 against the exact logarithm to 1e-13 (log_orthogonal: ~2e-9 there; 1e-9 within
+    1e-6 of −I, where the problem's condition is eps/1e-6); and the π
+    rule: log(diag(−1, −1, 1, 1)) = −π in the plane (0, 1), log(−I) = π in the planes (0, 1)
+    and (2, 3), exp(log R) = R, with finite Jacobians. Rounding tolerances 1e-14 (TIGHT where
+    a formula has θ-sized terms)."""
+    from jaxspline.manifolds._so4 import matrix_pair_columns, pair_matrix_columns
+    from jaxspline.manifolds._son import _rows
+
+    so = SO(4)
+    rng = np.random.default_rng(18)
+    xi = rng.standard_normal((8, 6)) * 1.5
+    y = rng.standard_normal((8, 6))
+
+    def qexp_np(w):
+        t = np.linalg.norm(w)
+        return np.concatenate([[np.cos(t / 2)], np.sin(t / 2) * w / t])
+
+    @jax.jit
+    def run(xi, y):
+        g = jax.vmap(so.group_exp)(xi)
+        l, r = matrix_pair_columns(_rows(g))
+        back = jnp.stack([jnp.stack(row, -1) for row in pair_matrix_columns((l, r))], -2)
+        br = jax.vmap(so.bracket_columns)(tuple(xi.T), tuple(y.T))
+        return g, jnp.stack(l, -1), jnp.stack(r, -1), back, jnp.stack(br, -1)
+
+    g, l, r, back, br = (np.asarray(a) for a in run(xi, y))
+    eye = np.eye(4)
+    for i in range(8):
+        x = xi[i]
+        u = np.array([x[0] + x[5], x[1] - x[4], x[2] + x[3]])
+        v = np.array([x[0] - x[5], x[1] + x[4], x[2] - x[3]])
+        lq, rq = qexp_np(u), qexp_np(v) * np.array([1, -1, -1, -1])
+        want = np.stack([_np_qmul(_np_qmul(lq, e), rq) for e in eye], axis=1)
+        np.testing.assert_allclose(g[i], want, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(g[i], sl.expm(np.asarray(so.hat(x))), rtol=0, atol=SCIPY)
+        sign = np.sign(l[i] @ qexp_np(u))  # the pair, up to the joint sign
+        np.testing.assert_allclose(sign * l[i], qexp_np(u), rtol=0, atol=1e-14)
+        np.testing.assert_allclose(sign * r[i], qexp_np(v), rtol=0, atol=1e-14)
+        np.testing.assert_allclose(back[i], g[i], rtol=0, atol=1e-14)
+        hx, hy = np.asarray(so.hat(x)), np.asarray(so.hat(y[i]))
+        np.testing.assert_allclose(np.asarray(so.hat(br[i])), hx @ hy - hy @ hx, atol=1e-14)
+
+    # the last: both angles π − 1e-6, R within 1e-6 of −I, where the log itself is
+    # ill-conditioned (~eps/(π − θ) = 2e-10: the rounding of R moves the complex structure)
+    near = [_rot_angles(4, [np.pi - 1e-6, a], rng) for a in (0.3, -2.0, np.pi - 1e-6)]
+    near_tol = (1e-13, 1e-13, 1e-9)
+    at_pi = [np.diag([-1.0, -1, 1, 1]), -np.eye(4)]
+    want_pi = [np.zeros(6), np.zeros(6)]
+    want_pi[0][5] = -np.pi  # hat[1, 0] = ξ5
+    want_pi[1][[0, 5]] = np.pi
+    batch = jnp.asarray(np.array([r for r, _ in near] + at_pi))
+    logs, jac = jax.jit(jax.vmap(lambda r: (so.group_log(r), jax.jacrev(so.group_log)(r))))(batch)
+    for i, (_, exact) in enumerate(near):
+        np.testing.assert_allclose(np.asarray(so.hat(logs[i])), exact, rtol=0, atol=near_tol[i])
+    for i, (rot, want) in enumerate(zip(at_pi, want_pi, strict=True)):
+        np.testing.assert_allclose(logs[len(near) + i], want, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(sl.expm(np.asarray(so.hat(want))), rot, atol=1e-15)
+    assert np.isfinite(np.asarray(jac)).all()
 
 
 def _accuracy_table():

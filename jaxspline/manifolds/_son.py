@@ -17,14 +17,19 @@ exp and log:
 * d = 2: closed forms, exp = [[cos θ, −sin θ], [sin θ, cos θ]] and
   log = atan2(R₁₀ − R₀₁, R₀₀ + R₁₁).
 * d = 3: the SO3 formulas (Rodrigues; the quaternion log), so SO(3) splines are SO3 splines.
-* d >= 4: exp is :func:`expm_skew` (scaling and squaring around ``jax.scipy.linalg.expm``,
+* d = 4: closed forms through pairs of unit quaternions, x ↦ l ⊗ x ⊗ r̄ (so(4) = so(3) ⊕ so(3);
+  :mod:`jaxspline.manifolds._so4`): exp and log are the SO3 quaternion formulas, twice, and
+  batched evaluation computes in the eight pair columns (as SO3 computes in quaternions).
+* d >= 5: exp is :func:`expm_skew` (scaling and squaring around ``jax.scipy.linalg.expm``,
   accurate to ~θ·eps for a rotation by θ); log is :func:`log_orthogonal`, an inverse
   scaling-and-squaring logarithm built from matrix products and inverses only (no Schur,
   sqrtm, eig or eigh), so it is jit-able and differentiable on CPU and GPU.
 
 Behaviour at angle π (an eigenvalue −1), where the principal log is not unique: d = 2 returns
-±π (sign of the zero R₁₀ − R₀₁), d = 3 follows SO3 (a deterministic axis sign), and d >= 4
-follows :func:`log_orthogonal` (finite, deterministic, flagged by its ``margin``).
+±π (sign of the zero R₁₀ − R₀₁), d = 3 follows SO3 (a deterministic axis sign), d = 4 the
+pair rule of :mod:`~jaxspline.manifolds._so4` (deterministic; log(−I) = π in the planes
+(0, 1) and (2, 3)), and d >= 5 follows :func:`log_orthogonal` (finite, deterministic, flagged
+by its ``margin``).
 """
 
 from __future__ import annotations
@@ -41,7 +46,16 @@ from .._compile import jit
 from .._numerics import safe_atan2_angle
 from ._base import Array
 from ._lie import MatrixLieGroup, matmul, nearest_rotation, rotation_error
-from ._so3 import so3_exp, so3_log
+from ._so3 import so3_exp, so3_log, stack_matrix, unstack
+from ._so4 import (
+    matrix_pair_columns,
+    pair_bracket_columns,
+    pair_conj_columns,
+    pair_matrix_columns,
+    pair_mul_columns,
+    so4_exp_columns,
+    so4_log_columns,
+)
 
 __all__ = ["SO", "expm_skew", "log_orthogonal", "skew_pairs"]
 
@@ -113,6 +127,12 @@ def expm_skew(a: Array) -> Array:
         return jnp.where(i < k, x @ x, x)
 
     return lax.fori_loop(0, _MAX_SQUARINGS, square, x)
+
+
+def _rows(g: Array) -> tuple:
+    """(..., d, d) -> its entries as rows of columns (a tuple of d tuples of d arrays)."""
+    d = g.shape[-1]
+    return tuple(tuple(g[..., i, j] for j in range(d)) for i in range(d))
 
 
 @functools.partial(jit, static_argnames=("return_margin",))
@@ -209,6 +229,14 @@ class SO(MatrixLieGroup):
     Tangent coordinates: ξ of shape (d(d−1)/2,), ordered as in the module docstring
     (:func:`skew_pairs`); ``SO(3)`` uses exactly SO3's ω.
 
+    SO(4) computes in pairs of unit quaternions (:mod:`jaxspline.manifolds._so4`), in both
+    layouts: the log reads a matrix through its associate matrix, and batched evaluation
+    (``spline(t)``) converts the knot points to pairs and the results back. So, as for SO3
+    matrix points, the gradient of a value with respect to the 4x4 entries of a knot point
+    equals the derivative of the matrix formulas along tangent directions (δR = hat(η) R,
+    spatial); its normal part is that of the conversion (use the tangent part as the
+    Riemannian gradient).
+
     Example:
       >>> import jax.numpy as jnp
       >>> from jaxspline.manifolds import SO
@@ -239,8 +267,8 @@ class SO(MatrixLieGroup):
 
     @property
     def taylor_mode(self):  # type: ignore[override]
-        # d >= 4: expm's loop and the log's matrix inverses have no Taylor-mode rule.
-        return self.d <= 3
+        # d >= 5: expm's loop and the log's matrix inverses have no Taylor-mode rule.
+        return self.d <= 4
 
     # --- the group ---
     def hat(self, xi):
@@ -264,6 +292,8 @@ class SO(MatrixLieGroup):
             return jnp.stack([jnp.stack([c, -s]), jnp.stack([s, c])])
         if self.d == 3:
             return so3_exp(xi)
+        if self.d == 4:
+            return stack_matrix(pair_matrix_columns(so4_exp_columns(unstack(xi))))
         return expm_skew(self.hat(xi))
 
     def group_log(self, g):
@@ -271,6 +301,8 @@ class SO(MatrixLieGroup):
             return safe_atan2_angle(g[1, 0] - g[0, 1], g[0, 0] + g[1, 1])[None]
         if self.d == 3:
             return so3_log(g)
+        if self.d == 4:
+            return jnp.stack(so4_log_columns(matrix_pair_columns(_rows(g))), axis=-1)
         return self.vee(log_orthogonal(g))
 
     def compose(self, a, b):
@@ -281,6 +313,46 @@ class SO(MatrixLieGroup):
 
     def identity(self, dtype=None):
         return jnp.eye(self.d, dtype=dtype or jnp.result_type(float))
+
+    # --- columns (the batched layout; manifolds/_base.py) ---
+    # d = 4 computes in pairs (l, r) of unit quaternions (jaxspline/manifolds/_so4.py): matrix
+    # points are converted at the knots and the results back, as SO3 does with quaternions.
+    # Other d use the default columns (vmap of the single-point formulas).
+    def bracket_columns(self, x, y):
+        """[x, y] on columns (d = 4: the pair form of :mod:`~jaxspline.manifolds._so4`)."""
+        if self.d != 4:
+            raise NotImplementedError("SO(d) has column formulas for d = 4 only")
+        return pair_bracket_columns(x, y)
+
+    def to_columns(self, points):
+        """d = 4: pair columns (l, r) of ``(..., 4, 4)`` points (the associate matrix,
+        :func:`~jaxspline.manifolds._so4.matrix_pair_columns`)."""
+        if self.d != 4:
+            return super().to_columns(points)
+        return matrix_pair_columns(_rows(points))
+
+    def from_columns(self, columns):
+        if self.d != 4:
+            return super().from_columns(columns)
+        return stack_matrix(pair_matrix_columns(columns))
+
+    def _exp_columns(self, p, xi):
+        e = so4_exp_columns(xi)
+        return pair_mul_columns(e, p) if self._spatial else pair_mul_columns(p, e)
+
+    def component_columns(self, p, derivatives, dt):
+        if self.d != 4:
+            return super().component_columns(p, derivatives, dt)
+        return self._exp_columns(p, self.algebra_argument(derivatives, dt))
+
+    def geodesic_columns(self, p, q, w):
+        """d = 4: e^{w B} p with B = Log(q p⁻¹) (spatial) or p e^{w B}, B = Log(p⁻¹ q)
+        (body), on pair columns."""
+        if self.d != 4:
+            return super().geodesic_columns(p, q, w)
+        pc = pair_conj_columns(p)
+        rel = pair_mul_columns(q, pc) if self._spatial else pair_mul_columns(pc, q)
+        return self._exp_columns(p, tuple(w * b for b in so4_log_columns(rel)))
 
     # --- sampling and checks ---
     def random_point(self, key, shape=(), dtype=None):
