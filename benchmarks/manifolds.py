@@ -2,8 +2,8 @@
 against the row layout (``spline(t, layout="rows")``) and scipy's ``RotationSpline``.
 
 The same C^2 (m = 2) two-step construction on each manifold, with random points and
-velocities (tangent coordinates, scale 0.5), 10^6 random queries (10^4 for SO(4), whose
-exp/log are scaling-and-squaring matrix algorithms), float64 unless said. RotationSpline
+velocities (tangent coordinates, scale 0.5), 10^6 random queries, float64 unless said
+(SO(4) computes in pairs of unit quaternions, jaxspline/manifolds/_so4.py). RotationSpline
 (C^2, SO(3) only, its own rates) is the reference a rotation user would otherwise pick; the
 rigid-body spaces carry a translation on top of the rotation.
 """
@@ -20,14 +20,14 @@ from jaxspline.manifolds import SE3, SO, SO3, Euclidean, Product, Sphere
 
 from ._common import Config, Row, knot_times, median, ratio_median, side_by_side
 
-#: name -> (manifold, full size); the SO(4) row is smaller (see the module docstring).
+#: name -> (manifold, full size).
 CASES = {
     "SO3 matrix": (SO3(), 10**6),
     "SO3 quaternion": (SO3(representation="quaternion"), 10**6),
     "SO3 x R^3": (Product(SO3(), Euclidean(3)), 10**6),
     "SE3": (SE3(), 10**6),
     "S^2": (Sphere(2), 10**6),
-    "SO(4)": (SO(4), 10**4),
+    "SO(4)": (SO(4), 10**6),
 }
 
 
