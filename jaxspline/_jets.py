@@ -44,7 +44,7 @@ Two arithmetics of the same formulas
 up to :data:`STACKED_MAX_POINTS` (the grids of tuning, fitting and retiming a spline of a few
 dozen knots, and small query batches, where compile time is the first call's cost), jet
 above (evaluation at many queries). Formulas without Taylor rules (``manifold.taylor_mode``
-False: SO(d >= 4)) take ``"nested"`` forward mode.
+False: SO(d >= 5)) take ``"nested"`` forward mode.
 
 Under :func:`~jaxspline._numerics.taylor_mode` the float64 sin/cos kernel (a custom_jvp,
 which jet does not process) gives way to ``jnp.sin``/``jnp.cos``: jet values equal

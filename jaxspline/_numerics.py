@@ -25,9 +25,7 @@ __all__ = [
     "safe_atan2_angle",
     "sincos",
     "cos_sinc_sqrt",
-    "cos_sqrt",
     "sinc_sqrt",
-    "atan_sqrt_ratio",
     "chord_angle_sq",
     "safe_normalize",
     "antipode_tol",
@@ -93,24 +91,48 @@ def _series(small, x2, coefficients):
     return _horner(jnp.where(small, x2, 0.0), coefficients)
 
 
-# --- vectorisable sin/cos (float64) ---------------------------------------------------------
-# XLA's CPU backend evaluates jnp.sin / jnp.cos element by element (~15-20 ns each in float64,
-# against ~1 ns for exp, which it vectorises); they were ~80% of the cost of a rotation
-# spline. ``sincos`` computes both from one range reduction with fdlibm's polynomial kernels
-# in plain multiply-adds, which XLA vectorises: |error| <= ~2 ulp for |x| < 2^19 π/2 (the
-# reduction by π/2 in three parts is exact there; beyond, accuracy degrades gracefully, and
-# values stay finite). Every trigonometric function of this module goes through it.
+# --- vectorisable sin/cos and atan ------------------------------------------------------------
+# XLA's CPU backend evaluates jnp.sin / jnp.cos / jnp.arctan2 element by element (~10-25 ns
+# each, in float32 as in float64, against ~1 ns for exp, which it vectorises); they were ~80%
+# of the cost of a rotation spline. ``sincos`` computes both from one range reduction with
+# fdlibm's polynomial kernels in plain multiply-adds, which XLA vectorises: |error| <= ~2 ulp
+# for |x| < 2^19 π/2 in float64 and |x| < 2^12 π/2 in float32 (the reduction by π/2 in three
+# parts is exact there; beyond, accuracy degrades gracefully, and values stay finite). Every
+# trigonometric function of this module goes through it, and the one arctangent through
+# :func:`_atan_sorted` (fdlibm's reduction and odd polynomial, likewise vectorised).
 _PIO2 = (1.57079632673412561417e00, 6.07710050630396597660e-11, 2.02226624871116645580e-21)
+
+
+def _pio2_float32():
+    """π/2 in three float32 parts, the first two of 12 bits (k · part exact for |k| < 2^12)."""
+    import numpy as np
+
+    pio2 = np.pi / 2
+    p1 = np.round(pio2 * 2.0**11) / 2.0**11
+    p2 = np.round((pio2 - p1) * 2.0**23) / 2.0**23
+    return float(p1), float(p2), float(np.float32(pio2 - p1 - p2))
+
+
+_PIO2_F32 = _pio2_float32()
 _SIN = (-1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04,
         2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10)
 _COS = (4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05,
         -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11)
 
 
+def _divide_by_one(x, *values):
+    """``values`` divided by an exact 1 that XLA cannot fold (x·0 + 1 is not simplified for
+    floats): a divide counts as "expensive" in XLA's fusion heuristics, which then duplicates
+    less of a polynomial into its consumers (measured ~20% faster rotation kernels on CPU)."""
+    one = x * 0.0 + 1.0
+    return tuple(v / one for v in values)
+
+
 @jax.custom_jvp
-def _sincos64(x):
+def _sincos_poly(x):
+    parts = _PIO2 if x.dtype == jnp.float64 else _PIO2_F32
     k = jnp.round(x * (2.0 / jnp.pi))
-    r = ((x - k * _PIO2[0]) - k * _PIO2[1]) - k * _PIO2[2]
+    r = ((x - k * parts[0]) - k * parts[1]) - k * parts[2]
     z = r * r
     s = r + (r * z) * _horner(z, _SIN)
     c = (1.0 - 0.5 * z) + (z * z) * _horner(z, _COS)
@@ -119,32 +141,80 @@ def _sincos64(x):
     odd = jnp.bitwise_and(q, 1) == 1
     sin_sign = 1.0 - jnp.bitwise_and(q, 2).astype(x.dtype)
     cos_sign = 1.0 - jnp.bitwise_and(q + 1, 2).astype(x.dtype)
-    sin = sin_sign * jnp.where(odd, c, s)
-    cos = cos_sign * jnp.where(odd, s, c)
-    # Division by an exact 1 that XLA cannot fold (x·0 + 1 is not simplified for floats): a
-    # divide counts as "expensive" in XLA's fusion heuristics, which then duplicates less of
-    # the polynomial into the consumers (measured ~20% faster rotation kernels on CPU).
-    one = x * 0.0 + 1.0
-    return sin / one, cos / one
+    return _divide_by_one(x, sin_sign * jnp.where(odd, c, s), cos_sign * jnp.where(odd, s, c))
 
 
-@_sincos64.defjvp
-def _sincos64_jvp(primals, tangents):
+@_sincos_poly.defjvp
+def _sincos_poly_jvp(primals, tangents):
     (x,), (dx,) = primals, tangents
-    sin, cos = _sincos64(x)
+    sin, cos = _sincos_poly(x)
     return (sin, cos), (cos * dx, -sin * dx)
 
 
+# fdlibm's atan on [0, 1]: t < 7/16 directly; 7/16 <= t < 11/16 through atan(1/2) +
+# atan((2t − 1)/(2 + t)); 11/16 <= t through π/4 + atan((t − 1)/(t + 1)); then the odd
+# polynomial of degree 21 on the reduced argument (|u| <= 7/16).
+_ATAN_POLY = (3.33333333333329318027e-01, -1.99999999998764832476e-01,
+              1.42857142725034663711e-01, -1.11111104054623557880e-01,
+              9.09088713343650656196e-02, -7.69187620504482999495e-02,
+              6.66107313738753120669e-02, -5.83357013379057348645e-02,
+              4.97687799461593236017e-02, -3.65315727442169155270e-02,
+              1.62858201153657823623e-02)
+_ATAN_HALF = (4.63647609000806093515e-01, 2.26987774529616870924e-17)  # atan(1/2), hi + lo
+_ATAN_ONE = (7.85398163397448278999e-01, 3.06161699786838301793e-17)  # π/4, hi + lo
+
+
+def _split_float32(hi_lo):
+    """A float64 hi + lo constant as float32 hi + lo."""
+    import numpy as np
+
+    hi = float(np.float32(hi_lo[0]))
+    return hi, float(np.float32((hi_lo[0] - hi) + hi_lo[1]))
+
+
+_ATAN_CONSTANTS = {jnp.dtype(jnp.float64): (_ATAN_HALF, _ATAN_ONE),
+                   jnp.dtype(jnp.float32): (_split_float32(_ATAN_HALF), _split_float32(_ATAN_ONE))}
+
+
+@jax.custom_jvp
+def _atan_unit(t):
+    """atan t for 0 <= t <= 1, elementwise, in multiply-adds and one division (~1 ulp)."""
+    mid, high = t >= 0.4375, t >= 0.6875
+    num = jnp.where(high, t - 1.0, jnp.where(mid, 2.0 * t - 1.0, t))
+    den = jnp.where(high, t + 1.0, jnp.where(mid, 2.0 + t, 1.0))
+    u = num / den
+    z = u * u
+    tail = u * (z * _horner(z, _ATAN_POLY))
+    half, one = _ATAN_CONSTANTS[jnp.dtype(t.dtype)]
+    hi = jnp.where(high, one[0], jnp.where(mid, half[0], 0.0)).astype(t.dtype)
+    lo = jnp.where(high, one[1], jnp.where(mid, half[1], 0.0)).astype(t.dtype)
+    return hi + (u - (tail - lo))
+
+
+@_atan_unit.defjvp
+def _atan_unit_jvp(primals, tangents):
+    (t,), (dt,) = primals, tangents
+    return _atan_unit(t), dt / (1.0 + t * t)
+
+
+def _atan_sorted(y, x):
+    """atan2(y, x) for 0 <= y <= x, x > 0 (angles in [0, π/4]): :func:`_atan_unit` of y/x
+    in float32 and float64 (``jnp.arctan2`` in other dtypes and under :func:`taylor_mode`)."""
+    if _TAYLOR_MODE.get() or jnp.result_type(y, x) not in (jnp.float64, jnp.float32):
+        return jnp.arctan2(y, x)
+    return _atan_unit(y / x)
+
+
 # Taylor mode (jax.experimental.jet) does not process custom_jvp rules (it leaks tracers
-# through them), so while a function is traced for jet the kernel gives way to jnp.sin and
-# jnp.cos, which jet expands with its own rules (jaxspline/_jets.py sets this flag).
+# through them), so while a function is traced for jet the kernels give way to jnp.sin,
+# jnp.cos and jnp.arctan2, which jet expands with its own rules (jaxspline/_jets.py sets this).
 _TAYLOR_MODE = contextvars.ContextVar("jaxspline_taylor_mode", default=False)
 
 
 @contextlib.contextmanager
 def taylor_mode():
     """Trace the formulas for ``jax.experimental.jet``: :func:`sincos` uses ``jnp.sin`` and
-    ``jnp.cos`` (no custom_jvp) inside this context."""
+    ``jnp.cos`` and the arctangent ``jnp.arctan2`` (no custom_jvp) inside this context."""
     token = _TAYLOR_MODE.set(True)
     try:
         yield
@@ -153,12 +223,12 @@ def taylor_mode():
 
 
 def sincos(x):
-    """(sin x, cos x), elementwise: the vectorisable kernel above in float64, ``jnp.sin`` and
-    ``jnp.cos`` in other dtypes (and under :func:`taylor_mode`). Derivatives of every order
-    (cos, −sin)."""
+    """(sin x, cos x), elementwise: the vectorisable kernel above in float64 and float32,
+    ``jnp.sin`` and ``jnp.cos`` in other dtypes (and under :func:`taylor_mode`). Derivatives
+    of every order (cos, −sin)."""
     x = jnp.asarray(x)
-    if x.dtype == jnp.float64 and not _TAYLOR_MODE.get():
-        return _sincos64(x)
+    if x.dtype in (jnp.float64, jnp.float32) and not _TAYLOR_MODE.get():
+        return _sincos_poly(x)
     return jnp.sin(x), jnp.cos(x)
 
 
@@ -177,22 +247,9 @@ def cos_sinc_sqrt(x2):
             jnp.where(small, _series(small, x2, _SINC_SERIES), sin / root))
 
 
-def cos_sqrt(x2):
-    """cos √x for x ≥ 0 (i.e. cos θ as a function of θ² = x), smooth at 0 to every order."""
-    return cos_sinc_sqrt(x2)[0]
-
-
 def sinc_sqrt(x2):
     """sin √x / √x for x ≥ 0 (i.e. sin θ / θ as a function of θ² = x), smooth at 0."""
     return cos_sinc_sqrt(x2)[1]
-
-
-def atan_sqrt_ratio(x2):
-    """atan √x / √x for x ≥ 0 (i.e. atan(t) / t as a function of t² = x), smooth at 0."""
-    small = x2 < eps_sq(x2, "cancel")
-    safe = jnp.where(small, 1.0, x2)
-    root = jnp.sqrt(safe)
-    return jnp.where(small, _series(small, x2, _ATAN_SERIES), jnp.arctan(root) / root)
 
 
 def chord_angle_sq(a2, b2):
@@ -288,7 +345,7 @@ def atan2_sqrt_ratio(y2, x):
     # √y2) above π/4): the same accuracy, and Taylor mode (jet's atan2 rule divides by the
     # second argument) stays finite at x = 0 (rotations by π, antipodal points).
     swap = x_gen < root
-    at = jnp.arctan2(jnp.where(swap, x_gen, root), jnp.where(swap, root, x_gen))
+    at = _atan_sorted(jnp.where(swap, x_gen, root), jnp.where(swap, root, x_gen))
     general = jnp.where(swap, 0.5 * jnp.pi - at, at) / root
     return jnp.where(tiny, _series(tiny, u, _ATAN_SERIES) / x_safe,
                      jnp.where(degenerate, 0.0, general))

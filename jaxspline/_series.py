@@ -23,7 +23,7 @@ a constant number, and the matrix products bound XLA's fusions (measured in
 benchmarks/README.md, "Derivatives in closed form").
 
 Values that do not depend on the series variable stay plain arrays (no order axis), as in
-``jet``. Loops and conditionals (``while``, ``scan``, ``cond``: SO(d >= 4)'s expm and log) have
+``jet``. Loops and conditionals (``while``, ``scan``, ``cond``: SO(d >= 5)'s expm and log) have
 no rule, as in ``jet``; ``manifold.taylor_mode`` is False there and jaxspline/_jets.py takes
 nested forward mode instead.
 """

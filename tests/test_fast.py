@@ -235,6 +235,31 @@ def test_vectorised_sincos_and_atan2_ratio():
     assert float(_numerics.atan2_sqrt_ratio(jnp.zeros(()), jnp.zeros(()))) == 0.0
 
 
+def test_vectorised_kernels_float32_and_atan():
+    """The float32 sincos (range reduction exact for |x| < 2^12 π/2) within 1.5 ulp of 1 of
+    float64 sin/cos (measured 0.77), and the arctangent kernel on [0, 1] within 1.5 eps
+    relative in both dtypes (measured 1.0 and 0.70), with the derivative 1/(1 + t²)."""
+    rng = np.random.default_rng(12)
+    eps32 = float(np.finfo(np.float32).eps)
+    x = np.concatenate([rng.uniform(-4, 4, 20000), rng.uniform(-6000, 6000, 20000),
+                        [0.0, 1e-30, np.pi / 4, np.pi / 2, np.pi]]).astype(np.float32)
+    s, c = jax.jit(_numerics.sincos)(jnp.asarray(x))
+    assert s.dtype == jnp.float32
+    x64 = x.astype(np.float64)
+    assert np.max(np.abs(np.asarray(s, np.float64) - np.sin(x64))) <= 1.5 * eps32
+    assert np.max(np.abs(np.asarray(c, np.float64) - np.cos(x64))) <= 1.5 * eps32
+    t = np.concatenate([rng.uniform(0, 1, 20000), [1e-30, 0.4375, 0.6875, 1.0]])
+    atan = jax.jit(jax.vmap(jax.value_and_grad(_numerics._atan_unit)))
+    for dtype in (np.float64, np.float32):
+        td = t.astype(dtype)
+        val, grad = (np.asarray(a, np.float64) for a in atan(jnp.asarray(td)))
+        ref = np.arctan(td.astype(np.float64))
+        eps = float(np.finfo(dtype).eps)
+        assert np.max(np.abs(val - ref) / ref) <= 1.5 * eps, dtype
+        np.testing.assert_allclose(grad, 1 / (1 + td.astype(np.float64) ** 2), rtol=2 * eps)
+    assert float(_numerics._atan_unit(jnp.zeros(()))) == 0.0
+
+
 # --- random queries ---
 @pytest.mark.parametrize("d,k,m", [(1, 1, 1), (3, 1, 2), (3, 2, 3), (2, 3, 4), (3, 0, 2)])
 @pytest.mark.parametrize("extrapolate", ["extend", "clamp"])
