@@ -52,7 +52,7 @@ def run(cfg: Config) -> list[Row]:
     cols = jax.jit(lambda s, t: s(t))
     rows_layout = jax.jit(lambda s, t: s(t, layout="rows"))
     cases = dict(CASES)
-    cases["SE3 float32"] = (SE3(), 10**6)
+    cases.update({f"{name} float32": case for name, case in CASES.items()})
     if cfg.smoke:
         cases = {k: cases[k] for k in ("SO3 matrix", "S^2")}
     out = []
