@@ -113,3 +113,38 @@ def test_matrix_point_gradient_is_that_of_its_quaternion():
     g_quat = jax.grad(loss_quaternion)(quat.points)
     _, pullback = jax.vjp(matrix_to_quaternion, mat.points)
     assert_close(g_matrix, pullback(g_quat)[0], TOL)
+
+
+def test_so4_point_gradient_along_tangent_directions():
+    """SO(4) reads matrix points into quaternion pairs (manifolds/_so4.py): along a tangent
+    direction δR_i = hat(η_i) R_i (spatial) the derivative of a loss of spline values with
+    respect to the 4x4 point entries equals central differences along the manifold,
+    (L(exp(ε hat η) R) − L(exp(−ε hat η) R)) / 2ε with scipy's expm (ε = 1e-5; truncation
+    ~ε² ≈ 1e-10, rounding ~eps/ε ≈ 1e-11: tolerance 1e-8 relative to the derivative's size)."""
+    import scipy.linalg as sl
+
+    from jaxspline.manifolds import SO
+
+    so4 = SO(4)
+    s = random_spline(so4, seed=5, n=4)
+    t = _queries(s, size=40)
+    rng = np.random.default_rng(6)
+    w = jnp.asarray(rng.normal(size=(t.shape[0], 4, 4)))
+    eta = rng.normal(size=(4, 6))
+
+    def loss(points):
+        return jnp.sum(w * s.replace(points=points)(t))
+
+    grad = np.asarray(jax.jit(jax.grad(loss))(s.points))
+    points = np.asarray(s.points)
+    hats = np.stack([np.asarray(so4.hat(jnp.asarray(e))) for e in eta])
+    analytic = np.sum(grad * np.einsum("kij,kjl->kil", hats, points))
+    eps = 1e-5
+    f = jax.jit(loss)
+
+    def moved(sign):
+        pts = [sl.expm(sign * eps * h) @ p for h, p in zip(hats, points, strict=True)]
+        return f(jnp.asarray(np.stack(pts)))
+
+    numeric = (float(moved(1.0)) - float(moved(-1.0))) / (2 * eps)
+    assert abs(analytic - numeric) <= 1e-8 * max(1.0, abs(numeric)), (analytic, numeric)
