@@ -20,7 +20,7 @@ import time
 
 from ._common import Config, Row
 
-MANIFOLDS = ("R3", "SO3", "SO3_quat", "SO3xR3", "SE3", "S2")
+MANIFOLDS = ("R3", "SO3", "SO3_quat", "SO3xR3", "SE3", "S2", "SO4")
 CASES = ("tune_acceleration", "tune_jerk", "grad_energy3")
 TIMEOUT_S = 240
 
@@ -32,10 +32,11 @@ def _cell(manifold: str, case: str, path: str) -> dict:
     jax.config.update("jax_enable_x64", True)
     import jaxspline as js
     from jaxspline import _jets
-    from jaxspline.manifolds import SE3, SO3, Euclidean, Product, Sphere
+    from jaxspline.manifolds import SE3, SO, SO3, Euclidean, Product, Sphere
 
     mans = {"R3": Euclidean(3), "SO3": SO3(), "SO3_quat": SO3(representation="quaternion"),
-            "SO3xR3": Product(SO3(), Euclidean(3)), "SE3": SE3(), "S2": Sphere(2)}
+            "SO3xR3": Product(SO3(), Euclidean(3)), "SE3": SE3(), "S2": Sphere(2),
+            "SO4": SO(4)}
     man = mans[manifold]
     _jets.STACKED_MAX_POINTS = 10**9 if path == "stacked" else 0
 
