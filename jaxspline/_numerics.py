@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import contextvars
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -28,6 +29,8 @@ __all__ = [
     "sinc_sqrt",
     "chord_angle_sq",
     "safe_normalize",
+    "safe_normalize_columns",
+    "first_largest",
     "antipode_tol",
     "one_minus_cos_over_sq_sqrt",
     "x_minus_sin_over_cube_sqrt",
@@ -272,6 +275,27 @@ def safe_normalize(x, axis=-1):
     """x / ‖x‖ along ``axis``; 0 (with finite derivatives) where x = 0."""
     sq = jnp.sum(x * x, axis=axis, keepdims=True)
     return x / jnp.sqrt(jnp.where(sq > 0, sq, 1.0))
+
+
+def safe_normalize_columns(v: tuple) -> tuple:
+    """:func:`safe_normalize` of a vector given as columns (a tuple of same-shape arrays)."""
+    sq = sum(c * c for c in v)
+    inv = 1.0 / jnp.sqrt(jnp.where(sq > 0, sq, 1.0))
+    return tuple(c * inv for c in v)
+
+
+def first_largest(values: tuple) -> tuple:
+    """One boolean mask per entry of ``values`` (same-shape arrays): True where that entry is
+    the largest, the first one on ties. Comparisons rather than argmax/one_hot, so that every
+    transformation applies (Taylor mode, ``jax.experimental.jet``, has no rule for argmax)."""
+    masks = []
+    taken = None
+    for i, v in enumerate(values):
+        mask = functools.reduce(jnp.logical_and, [v >= w for w in values[i + 1:]], True)
+        mask = mask if taken is None else ~taken & mask
+        masks.append(mask)
+        taken = mask if taken is None else taken | mask
+    return tuple(masks)
 
 
 def antipode_tol(x) -> float:

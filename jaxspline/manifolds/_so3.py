@@ -38,6 +38,7 @@ import jax.numpy as jnp
 from .._numerics import (
     atan2_sqrt_ratio,
     cos_sinc_sqrt,
+    first_largest,
     safe_normalize,
 )
 from ._base import Array
@@ -274,15 +275,9 @@ def matrix_to_quaternion(r: Array) -> Array:
         ],
         axis=-2,
     )
-    # The largest diagonal entry 4 q_i² picks the row (the first one on ties). Written with
-    # comparisons rather than argmax/one_hot so that every transformation applies (Taylor
-    # mode, jax.experimental.jet, has no rule for argmax).
+    # The largest diagonal entry 4 q_i² picks the row (the first one on ties).
     d = (1.0 + tr, 1.0 + r00 - r11 - r22, 1.0 - r00 + r11 - r22, 1.0 - r00 - r11 + r22)
-    c0 = (d[0] >= d[1]) & (d[0] >= d[2]) & (d[0] >= d[3])
-    c1 = ~c0 & (d[1] >= d[2]) & (d[1] >= d[3])
-    c2 = ~c0 & ~c1 & (d[2] >= d[3])
-    c3 = ~c0 & ~c1 & ~c2
-    choice = jnp.stack([c0, c1, c2, c3], axis=-1).astype(r.dtype)
+    choice = jnp.stack(first_largest(d), axis=-1).astype(r.dtype)
     q = safe_normalize(jnp.sum(choice[..., :, None] * candidates, axis=-2))
     return jnp.where(q[..., :1] < 0, -q, q)
 

@@ -45,7 +45,7 @@ import functools
 import jax.numpy as jnp
 import numpy as np
 
-from .._numerics import atan2_sqrt_ratio
+from .._numerics import atan2_sqrt_ratio, first_largest, safe_normalize_columns
 from ._so3 import cross_columns, qconj_columns, qexp_columns, qmul_columns
 
 __all__ = [
@@ -104,21 +104,12 @@ def matrix_pair_columns(rows: tuple) -> tuple:
         for j, entry in enumerate(row):
             for a, b, s in entry:
                 assoc[a][b] = assoc[a][b] + s * rows[i][j]
-    norms = [sum(assoc[a][b] * assoc[a][b] for a in range(4)) for b in range(4)]
-    c0 = (norms[0] >= norms[1]) & (norms[0] >= norms[2]) & (norms[0] >= norms[3])
-    c1 = ~c0 & (norms[1] >= norms[2]) & (norms[1] >= norms[3])
-    c2 = ~c0 & ~c1 & (norms[2] >= norms[3])
+    c0, c1, c2, _ = first_largest(
+        tuple(sum(assoc[a][b] * assoc[a][b] for a in range(4)) for b in range(4)))
     pick = lambda cs: jnp.where(c0, cs[0], jnp.where(c1, cs[1], jnp.where(c2, cs[2], cs[3])))  # noqa: E731
-    col = tuple(pick(assoc[a]) for a in range(4))
-    l = _normalize(col)
-    r = _normalize(tuple(sum(assoc[a][b] * l[a] for a in range(4)) for b in range(4)))
+    l = safe_normalize_columns(tuple(pick(assoc[a]) for a in range(4)))
+    r = safe_normalize_columns(tuple(sum(assoc[a][b] * l[a] for a in range(4)) for b in range(4)))
     return l, r
-
-
-def _normalize(q: tuple) -> tuple:
-    n2 = sum(c * c for c in q)
-    inv = 1.0 / jnp.sqrt(jnp.where(n2 > 0, n2, 1.0))
-    return tuple(c * inv for c in q)
 
 
 def algebra_pair_columns(xi: tuple) -> tuple:
