@@ -15,11 +15,11 @@ derivatives c^(q)(0) = q! c_q. So polynomials of degree w − 1 are exact: veloc
 points are O(h²), orders 2 and 3 from 5 points O(h⁴), O(h³), O(h²) (uneven spacing and the
 ends included). With fewer knots than w, all of them.
 
-On a Lie group these are the derivatives of the log coordinates c(t) of p(t) at p_i, and the
-frame data are those of the velocity ξ = dexp_c(ċ) = ċ + ½[c, ċ] + ⅙[c, [c, ċ]] + ...
-(spatial; body: dexp_{−c}, the odd terms change sign). At c = 0 this gives ξ = ċ, ξ' = c̈
-([ċ, ċ] = 0) and ξ'' = c⃛ + ½[ċ, c̈] (body: − ½), which the estimate applies; in R^d the
-derivatives are the frame data themselves.
+These are the derivatives (ċ, c̈, c⃛) of the log coordinates c(t) of p(t) at p_i; the frame
+data in the manifold's convention follow from them by ``manifold.from_normal_coordinates``: in
+R^d they are the same; on a Lie group, of the velocity ξ = dexp_c(ċ), ξ = ċ, ξ' = c̈ and
+ξ'' = c⃛ + ½[ċ, c̈] (body: − ½); on a sphere the covariant derivatives are (ċ, c̈, c⃛) and the
+ambient data have the tangential parts (ċ, c̈, c⃛ − |ċ|² ċ) (``Sphere``'s docstrings).
 
 Method ``"min-energy"``: the central estimate, then the velocities (and accelerations) at every
 knot, the ends included, tuned with the points fixed to minimise the acceleration energy (the
@@ -36,7 +36,7 @@ import jax.numpy as jnp
 
 from ._spline import as_arrays, interpolate
 from ._tune import tune
-from .manifolds import Euclidean, MatrixLieGroup, Product
+from .manifolds import Euclidean
 
 __all__ = ["estimate_derivatives", "METHODS"]
 
@@ -54,22 +54,6 @@ def _stencils(n: int, width: int):
         lo = min(max(i - r, 0), n - width)
         out.append([j for j in range(lo, lo + width) if j != i])
     return jnp.asarray(out)
-
-
-def _lie_third_order(manifold, v, a):
-    """ξ'' minus the third derivative of the log coordinates at the knot: ½[ξ, ξ'] on a Lie
-    group in the spatial convention, −½[ξ, ξ'] in the body one (module docstring), zero in
-    R^d; factor by factor on products."""
-    if isinstance(manifold, Product):
-        return tuple(_lie_third_order(f, x, y)
-                     for f, x, y in zip(manifold.factors, v, a, strict=True))
-    if isinstance(manifold, MatrixLieGroup):
-        sign = 0.5 if manifold.convention == "spatial" else -0.5
-        return sign * jax.vmap(manifold.bracket)(v, a)
-    if isinstance(manifold, Euclidean):
-        return jnp.zeros_like(v)
-    raise ValueError(f"estimate_derivatives: order 3 needs R^d, a Lie group or a product of "
-                     f"them; got {manifold}")
 
 
 def _periodic_stencils(n: int, width: int):
@@ -120,10 +104,8 @@ def _central(times, points, manifold, order, periodic=False):
     leaves, tree = jax.tree.flatten(logs)
     per_leaf = [leaf(u) for u in leaves]
     derivs = [jax.tree.unflatten(tree, [d[j] for d in per_leaf]) for j in range(order)]
-    if order >= 3:
-        derivs[2] = jax.tree.map(jnp.add, derivs[2],
-                                 _lie_third_order(manifold, derivs[0], derivs[1]))
-    return tuple(derivs)
+    # the frame data in the manifold's convention (Manifold.from_normal_coordinates)
+    return jax.vmap(manifold.from_normal_coordinates)(tuple(derivs))
 
 
 def estimate_derivatives(times, points, manifold=None, order: int = 1, method: str = "central",
@@ -135,8 +117,7 @@ def estimate_derivatives(times, points, manifold=None, order: int = 1, method: s
       times: ``(n,)`` strictly increasing knot times, n >= 2.
       points: ``(n, *point_shape)`` points on ``manifold`` (tuples on products).
       manifold: default ``Euclidean(points.shape[-1])``.
-      order: 1, 2 or 3 (2 and 3 need a manifold that takes k-frames: R^d, the Lie groups and
-        their products).
+      order: 1, 2 or 3.
       method: ``"central"`` or ``"min-energy"``.
       m: the smoothness order of the spline tuned by ``"min-energy"`` (default max(2, order)).
       steps: L-BFGS steps of ``"min-energy"``.

@@ -48,7 +48,7 @@ import zipfile
 import numpy as np
 
 from . import manifolds as _manifolds
-from .manifolds import Euclidean, Manifold, Product, Sphere
+from .manifolds import Euclidean, Manifold, MatrixLieGroup, Product, Sphere
 
 __all__ = [
     "FrameFileError",
@@ -196,7 +196,7 @@ def manifold_convention(manifold: Manifold) -> str:
     """The convention of the Lie-group factors (``"spatial"`` if there are none)."""
     factors = manifold.factors if isinstance(manifold, Product) else (manifold,)
     for f in factors:
-        if hasattr(f, "convention"):
+        if isinstance(f, MatrixLieGroup):
             return f.convention
     return "spatial"
 
@@ -313,6 +313,16 @@ def _tangent_errors(manifold: Manifold, p, v) -> np.ndarray:
     if isinstance(manifold, Sphere):
         return np.abs(np.sum(np.asarray(p) * np.asarray(v), axis=-1))
     return np.zeros(np.asarray(v).shape[0])
+
+
+def _derivatives_errors(manifold: Manifold, p, derivatives, n: int) -> np.ndarray:
+    """``manifold.derivatives_error`` per frame (nonzero only where a factor is a sphere)."""
+    factors = manifold.factors if isinstance(manifold, Product) else (manifold,)
+    if not any(isinstance(f, Sphere) for f in factors):
+        return np.zeros(n)
+    import jax
+
+    return np.asarray(jax.vmap(manifold.derivatives_error)(p, tuple(derivatives)))
 
 
 # --- frames ------------------------------------------------------------------------------------
@@ -743,6 +753,17 @@ def read_frames(
                 i,
             )
         derivatives[0] = _project_tangents(man, points, v)
+    if len(derivatives) >= 2:
+        derr = _derivatives_errors(man, points, derivatives, n)
+        bad = np.flatnonzero(~(derr <= tol))
+        if bad.size:
+            i = int(bad[0])
+            raise err(
+                f"the derivatives of order >= 2 are not ambient derivatives of a curve on "
+                f"{manifold_name(man)}: their normal parts must be 0 or those |s| = 1 implies "
+                f"(relative error {derr[i]:.3g} > tolerance {tol:g})",
+                i,
+            )
     return Frames(path, man, t, points, tuple(derivatives), m)
 
 

@@ -18,7 +18,7 @@ def _progress(message: str) -> None:
 
 def _evaluate_chunk(spline, t, order):
     """(points, derivatives of orders 1..order) at times t, in one jitted program."""
-    from .manifolds import Euclidean
+    from .manifolds import Euclidean, Sphere
 
     man = spline.manifold
     out = [spline(t)]
@@ -26,10 +26,10 @@ def _evaluate_chunk(spline, t, order):
         return tuple(out)
     if isinstance(man, Euclidean):
         out += [spline.derivative(t, j) for j in range(1, order + 1)]
-    elif order <= man.max_order:  # the frame-file convention: ξ, ξ', ξ'', ... (one jet)
+    elif isinstance(man, Sphere) and man.convention == "covariant":  # its frame convention
+        out += [spline.covariant_derivative(t, j) for j in range(1, order + 1)]
+    else:  # the frame convention: ξ, ξ', ξ'', ... (one jet); ambient derivatives on spheres
         out += spline.velocity_jet(t, order - 1)
-    else:  # spheres: the velocity and the covariant acceleration
-        out += [spline.velocity(t), spline.covariant_acceleration(t)][:order]
     return tuple(out)
 
 

@@ -451,8 +451,11 @@ def interpolate(
       times: knot times ``(n,)``, n >= 2, strictly increasing.
       points: ``(n, *point_shape)``: ``(n, d)`` in R^d, ``(n, 3, 3)`` on SO3, ``(n, d+1)`` on
         Sphere(d), a tuple of arrays on a Product.
-      *derivatives: velocities ``(n, *tangent_shape)``, then accelerations, ... in real time
-        (orders above 1 on R^d, and order 2 on matrix Lie groups, only).
+      *derivatives: velocities ``(n, *tangent_shape)``, then accelerations, ... in real time,
+        any order k <= m on every manifold (the covariant convention of spheres: k <= 3): in
+        R^d the derivatives of the curve; on Lie groups the velocity ξ and its time
+        derivatives ξ', ξ'', ...; on spheres ambient derivatives in R^{d+1}, of which only the
+        tangential parts count (``Sphere``).
       m: smoothness order, m >= max(1, k); the spline is C^m. Default: max(2, k), or
         ``smoothing.m`` when a smoothing function is given.
       manifold: default ``Euclidean(points.shape[-1])``.
@@ -648,6 +651,12 @@ def _value_messages(spline) -> list[str]:
         "quaternions or orthogonalise rotation matrices first (manifold.project_point)")
     if spline.derivatives:
         messages.append("`velocities` must be tangent at their points (knot {i})")
+    if spline.k >= 2:
+        messages.append(
+            "`accelerations` and higher derivatives must be frame data of the manifold (knot "
+            "{i}): on a sphere, ambient derivatives either tangential or with the normal parts "
+            "that |s| = 1 implies (Sphere.ambient_jet), or tangent vectors in its covariant "
+            "convention")
     return messages
 
 
@@ -679,6 +688,9 @@ def _value_flags(spline):
         terr = jax.vmap(man.tangent_error)(spline.points, v)
         norm = jax.vmap(lambda x: jnp.sqrt(sum(jnp.sum(a * a) for a in jax.tree.leaves(x))))(v)
         flags.append(_first(~(terr <= atol * (1.0 + norm))))
+    if spline.k >= 2:  # relative; the normal parts are redundant, so rounded data pass
+        derr = jax.vmap(man.derivatives_error)(spline.points, spline.derivatives)
+        flags.append(_first(~(derr <= max(ROUNDED_TOL, atol))))
     return flags
 
 

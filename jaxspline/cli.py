@@ -158,8 +158,8 @@ def _parser() -> argparse.ArgumentParser:
         default=0,
         metavar="K",
         help="also write derivatives of orders 1..K, as the frame files take them (Lie "
-        "groups: the velocity and its time derivatives, any K; spheres: K <= 2, the "
-        "velocity and the covariant acceleration)",
+        "groups: the velocity and its time derivatives; spheres: the ambient derivatives; "
+        "any K)",
     )
 
     fit = sub.add_parser(
@@ -370,10 +370,10 @@ def _sample(args) -> int:
         raise _UsageError(f"--derivatives must be >= 0; got {args.derivatives}")
     ts = read_times(args.at) if args.at is not None else None
     frames = _read(args)
-    if args.derivatives > max(2, frames.manifold.max_order):
+    if args.derivatives > frames.manifold.max_order:
         raise _UsageError(
-            f"--derivatives: at most 2 on {frames.name} (the velocity and the covariant "
-            f"acceleration); got {args.derivatives}"
+            f"--derivatives: {frames.name} frames take derivatives up to order "
+            f"{frames.manifold.max_order}; got {args.derivatives}"
         )
     mode = "extend" if args.extrapolate == "error" else args.extrapolate
     spline = _spline(frames, args.m, mode)

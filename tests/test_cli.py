@@ -271,6 +271,34 @@ def test_sample_writes_lie_group_frames_of_any_order(tmp_path):
     assert main(["sample", str(out), "--num", "3", "--out", str(again)]) == 0
 
 
+def test_sample_writes_sphere_frames_of_any_order(tmp_path):
+    """Sphere frames with tangential accelerations (issue 13): ``sample --derivatives 3``
+    writes the ambient derivatives ṡ, s̈, s⃛ (``spline.derivative``, 1e-12), at the knots
+    the accelerations completed with the normal part p·s̈ = −|v|² (1e-10), and the output,
+    normal parts included, reads back as a frame file."""
+    import jaxspline as js
+
+    name, times, points, vel = _frames("sphere2")
+    acc = np.array([[0.0, 0.2, -0.4], [0.3, 0.0, 0.0], [0.0, 0.0, 0.5]])
+    acc -= np.sum(points * acc, axis=1, keepdims=True) * points
+    src = tmp_path / "s2.json"
+    src.write_text(json.dumps({"manifold": "sphere2", "m": 3, "times": times.tolist(),
+                               "points": points.tolist(), "velocities": vel.tolist(),
+                               "accelerations": acc.tolist()}))
+    out = tmp_path / "s.npz"
+    assert main(["sample", str(src), "--num", "9", "--derivatives", "3", "--out", str(out)]) == 0
+    z = np.load(out)
+    s = js.interpolate(jnp.asarray(times), jnp.asarray(points), jnp.asarray(vel),
+                       jnp.asarray(acc), m=3, manifold=js.manifolds.Sphere(2))
+    tq = jnp.asarray(z["times"])
+    for j, key in enumerate(["velocities", "accelerations", "derivatives_3"], start=1):
+        np.testing.assert_allclose(z[key], s.derivative(tq, j), rtol=1e-12, atol=1e-12)
+    completed = acc - np.sum(vel**2, axis=1, keepdims=True) * points
+    np.testing.assert_allclose(z["accelerations"][::4], completed, rtol=0, atol=1e-10)
+    again = tmp_path / "again.npz"
+    assert main(["sample", str(out), "--num", "3", "--out", str(again)]) == 0
+
+
 def test_sample_long_run_reports_progress_and_plot(tmp_path, capsys, monkeypatch):
 
     pytest.importorskip("matplotlib")
@@ -392,12 +420,12 @@ BAD_INPUTS = {
         r"unknown manifold 'torus'",
     ),
     "one frame": ("f.csv", _SPHERE_HEADER + _GOOD_ROW, None, r"at least 2 frames"),
-    "order too high": (
+    "sphere acceleration's normal part": (  # row 2: p·a must be 0 or −|v|² = −1, not 0.5
         "f.csv",
         "# manifold: sphere2\nt,p0,p1,p2,v0,v1,v2,a0,a1,a2\n"
-        "0,1,0,0,0,1,0,0,0,0\n1,0,1,0,-1,0,0,0,0,0\n",
+        "0,1,0,0,0,1,0,-1,0,0\n1,0,1,0,-1,0,0,0,0.5,0\n",
         None,
-        r"derivatives up to order 1",
+        r"row 2.*normal parts must be 0 or those \|s\| = 1 implies",
     ),
     "json missing key": (
         "f.json",
@@ -535,7 +563,6 @@ def test_failed_run_leaves_existing_output_untouched(tmp_path, capsys):
     "args, pattern",
     [
         (["--num", "1"], r"--num must be >= 2"),
-        (["--num", "5", "--derivatives", "3"], r"at most 2 on sphere2"),
         (["--num", "5", "--m", "0"], r"--m must be an integer >= 1"),
         (["--num", "5", "--tol", "-1"], r"--tol must be > 0"),
         (["--num", "5", "--manifold", "klein"], r"unknown manifold 'klein'"),

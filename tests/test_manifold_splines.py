@@ -246,6 +246,7 @@ def test_bad_manifold_input():
         js.interpolate(times, jnp.zeros((2, 4, 4)), jnp.zeros((2, 3)), manifold=SO3())
     with pytest.raises(ValueError, match="`velocities` must have shape"):
         js.interpolate(times, jnp.stack([jnp.eye(3)] * 2), jnp.zeros((2, 9)), manifold=SO3())
-    with pytest.raises(ValueError, match="accepts derivatives up to order"):
-        v = jnp.zeros((2, 3))
-        js.interpolate(times, jnp.array([[1.0, 0, 0], [0, 1.0, 0]]), v, v, manifold=Sphere(2))
+    with pytest.raises(ValueError, match="accepts derivatives up to order 3"):
+        v = jnp.zeros((2, 3))  # the covariant convention takes D ṡ and D²ṡ
+        js.interpolate(times, jnp.array([[1.0, 0, 0], [0, 1.0, 0]]), v, v, v, v,
+                       manifold=Sphere(2, convention="covariant"))

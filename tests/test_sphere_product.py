@@ -42,7 +42,11 @@ def test_sphere_is_static_config():
     assert Sphere(2) == Sphere(2) and hash(Sphere(2)) == hash(Sphere(2))
     assert Sphere(2) != Sphere(3)
     assert S2.point_shape == (3,) and S2.tangent_shape == (3,) and S2.dim == 2
-    assert S2.max_order == 1
+    assert S2.max_order >= 10**6 and Sphere(2, convention="covariant").max_order == 3
+    assert repr(S2) == "Sphere(d=2)" and Sphere(2) != Sphere(2, convention="covariant")
+    assert repr(Sphere(2, "covariant")) == "Sphere(d=2, convention='covariant')"
+    with pytest.raises(ValueError, match="`convention`"):
+        Sphere(2, convention="intrinsic")
     with pytest.raises(ValueError, match="`d`"):
         Sphere(0)
     with pytest.raises(ValueError, match="`d`"):
@@ -423,8 +427,13 @@ def test_component_is_eq32():
         n = jnp.linalg.norm(v)
         ref = jnp.cos(dt * n) * p + jnp.sin(dt * n) / n * v
         np.testing.assert_allclose(S2.component(p, (v,), dt), ref, atol=1e-14)
-    with pytest.raises(ValueError, match="k = 1"):
-        S2.component(p, (v, v), 0.1)
+    # k >= 2 (tests/test_kframes.py): the normalised Taylor polynomial of the completed jet,
+    # p + dt v + dt² x_2 / 2 with x_2 = a − |v|² p for a tangential a
+    a = S2.project(p, jnp.array([0.3, -0.2, 0.5]))
+    for dt in (0.7, -0.4):
+        q = p + dt * v + 0.5 * dt * dt * (a - jnp.dot(v, v) * p)
+        np.testing.assert_allclose(S2.component(p, (v, a), dt), q / jnp.linalg.norm(q),
+                                   atol=1e-15)
 
 
 # --- Product ---------------------------------------------------------------------------------
@@ -446,7 +455,8 @@ def test_product_static_config_and_shapes():
     )
     assert PROD != Product(Euclidean(3), Sphere(2))
     assert PROD.point_shape == ((3,), (3,)) and PROD.tangent_shape == ((3,), (3,))
-    assert PROD.dim == 5 and PROD.max_order == 1
+    assert PROD.dim == 5 and PROD.max_order >= 10**6
+    assert Product(Sphere(2, "covariant"), Euclidean(3)).max_order == 3
     assert Product(Euclidean(2), Euclidean(1)).max_order == Euclidean.max_order
     assert repr(PROD) == "Product(Sphere(d=2), Euclidean(d=3))"
     with pytest.raises(ValueError, match="at least one"):
@@ -511,8 +521,9 @@ def test_product_component():
     out = PROD.component(p, (v,), 0.4)
     np.testing.assert_allclose(out[0], S.exp(p[0], 0.4 * v[0]), atol=0)
     np.testing.assert_allclose(out[1], p[1] + 0.4 * v[1], atol=1e-15)
-    with pytest.raises(ValueError, match="k = 1"):
-        PROD.component(p, (v, v), 0.4)
+    two = PROD.component(p, (v, v), 0.4)  # a 2-frame: factor by factor
+    np.testing.assert_allclose(two[0], S.component(p[0], (v[0], v[0]), 0.4), atol=0)
+    np.testing.assert_allclose(two[1], p[1] + 0.4 * v[1] + 0.08 * v[1], atol=1e-15)
     EE = Product(Euclidean(2), Euclidean(3))
     pe = (jnp.array([1.0, 2.0]), jnp.array([0.0, 1.0, 2.0]))
     ve = (jnp.array([1.0, -1.0]), jnp.array([2.0, 0.0, 1.0]))

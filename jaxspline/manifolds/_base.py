@@ -59,7 +59,8 @@ Array = Any
 class Manifold(abc.ABC):
     """Abstract manifold. Subclasses are frozen dataclasses (hashable, static)."""
 
-    #: Highest derivative order accepted in a frame (R^d and Lie groups: any; spheres: 1).
+    #: Highest derivative order accepted in a frame (any, except the covariant convention of
+    #: spheres: 3; a manifold without k-frame components: 1).
     max_order: ClassVar[int] = 1
     #: True when the component of a k-frame depends on the derivatives of orders k+1..m
     #: being zero (Lie groups: the velocity's derivatives vanish there); the engine then
@@ -211,6 +212,19 @@ class Manifold(abc.ABC):
         """A scalar measuring how far v is from T_p M in tangent coordinates (0 if tangent)."""
         del p, v
         return jnp.zeros(())
+
+    def from_normal_coordinates(self, a: tuple) -> tuple:
+        """Frame data (orders 1..K, K <= 3) of a curve s through a knot p from the derivatives
+        ``a`` = (ċ, c̈, c⃛) at the knot of its log coordinates c(t) = log(p, s(t)) (tangent
+        coordinates at p; one point). R^d: the same. Lie groups and spheres override it."""
+        return tuple(a)
+
+    def derivatives_error(self, p: Array, derivatives: tuple) -> Array:
+        """A scalar measuring how far the frame data of orders 2..k at p are from what
+        :func:`~jaxspline.interpolate` accepts (0 where accepted; tangent coordinates are
+        unconstrained except on spheres, whose ambient data have fixed normal parts)."""
+        del derivatives
+        return jnp.zeros((), jnp.result_type(*jax.tree.leaves(p)))
 
     def check_point(self, p: Array, atol: float | None = None) -> Array:
         """True where p lies on the manifold to within ``atol`` (dtype-aware default)."""

@@ -192,6 +192,19 @@ class MatrixLieGroup(Manifold):
         """
         return self.exp(p, self.algebra_argument(derivatives, dt))
 
+    def from_normal_coordinates(self, a):
+        """Frame data (ξ, ξ', ξ'') from the derivatives (ċ, c̈, c⃛) at the knot of the log
+        coordinates c(t) of s(t) = E(c(t)) p (body: p E(c(t))). The velocity is
+        ξ = dexp_c(ċ) = ċ + ½[c, ċ] + ⅙[c, [c, ċ]] + ... (body: dexp_{−c}, the odd terms change
+        sign); at c = 0 this gives ξ = ċ, ξ' = c̈ ([ċ, ċ] = 0) and ξ'' = c⃛ + ½[ċ, c̈]
+        (body: − ½). One point."""
+        if len(a) > 3:
+            raise ValueError(f"{type(self).__name__}.from_normal_coordinates: orders up to 3")
+        if len(a) < 3:
+            return tuple(a)
+        sign = 0.5 if self._spatial else -0.5
+        return (a[0], a[1], a[2] + sign * self.bracket(a[0], a[1]))
+
     def bracket(self, x: Array, y: Array) -> Array:
         """The Lie bracket [x, y] = vee(hat(x) hat(y) − hat(y) hat(x)) of one pair of algebra
         coordinates."""

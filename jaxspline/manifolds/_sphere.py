@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import ClassVar
 
 import jax
 import jax.numpy as jnp
@@ -12,6 +13,7 @@ from .._numerics import (
     antipode_tol,
     chord_angle_sq,
     cos_sinc_sqrt,
+    safe_norm,
     safe_normalize,
     sinc_sqrt,
     sincos,
@@ -20,6 +22,8 @@ from ._base import Manifold
 from ._so3 import unstack
 
 __all__ = ["Sphere"]
+
+_CONVENTIONS = ("ambient", "covariant")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -59,6 +63,32 @@ class Sphere(Manifold):
     cut locus is where the geodesic jumps). Just outside it the slerp weights are ~1/‖p + q‖,
     so interior points carry an error of ~eps/‖p + q‖ (≤ 2e-9 in float64, ≤ 1e-4 in float32).
 
+    k-frames (issue 13). A frame at a knot is the point p, the velocity v and, for k >= 2,
+    derivatives of orders 2..k in one of two conventions (``convention``):
+
+    * ``"ambient"`` (default): x_n = d^n s/dt^n in R^{d+1}, as embedded users have them. Only
+      their tangential parts are free: |s| = 1 fixes the normal parts,
+      ``p·x_n = −½ Σ_{i=1}^{n−1} C(n, i) x_i·x_{n−i}`` (the n-th derivative of s·s = 1 at the
+      knot). Tangential data are completed with these normal parts; data whose normal parts
+      are neither zero nor these are rejected by :func:`~jaxspline.interpolate`.
+    * ``"covariant"``: the covariant derivatives D ṡ/dt, D² ṡ/dt² (tangent vectors; k <= 3),
+      what ``spline.covariant_acceleration`` and ``covariant_jerk`` report. (The orders
+      k < n <= m that the engine adds are zeros: D²ṡ = 0 at n = 3, zero tangential ambient
+      parts above.) They are the
+      ambient data of tangential parts D ṡ and D²ṡ − |v|² v: for a tangent field W along s,
+      dW/dt = DW − ⟨W, ṡ⟩ s (differentiate ⟨W, s⟩ = 0), so s̈ = D ṡ − |v|² s and
+      s⃛ = D²ṡ − |v|² v − 3 (v·D ṡ) s (:meth:`ambient_jet`).
+
+    The component through a k-frame (k >= 2) is the normalised Taylor polynomial
+    ``P(dt)/|P(dt)|``, P(dt) = p + Σ_{n=1}^{m} x_n dt^n / n!, with the completed x_n of the data
+    for n <= k and of zero tangential parts for k < n <= m (the engine passes the frame
+    extended with zeros to order m, ``full_jet_component``). Since |P|² = 1 + O(dt^{m+1}),
+    the component's derivatives at the knot are the x_n for n <= m: the data, and tangential
+    parts 0 above k (the analogue of Theorem 3.1's vanishing derivatives). P stays away from
+    0 on a segment unless the data turn it around within one segment length (|x_n| h^n/n! ~ 1
+    against p); ``safe_normalize`` keeps values finite even there. A 1-frame keeps the
+    geodesic ``exp(p, dt v)`` of eq. (32), whatever m.
+
     Example:
         >>> import jax.numpy as jnp
         >>> S2 = Sphere(2)
@@ -70,10 +100,26 @@ class Sphere(Manifold):
     """
 
     d: int
+    convention: str = "ambient"
+
+    #: k-frames (k >= 2) take their derivatives up to order m, zeros above k (class docstring).
+    full_jet_component: ClassVar[bool] = True
 
     def __post_init__(self):
         if not isinstance(self.d, int) or isinstance(self.d, bool) or self.d < 1:
             raise ValueError(f"Sphere: `d` must be a positive integer; got {self.d!r}")
+        if self.convention not in _CONVENTIONS:
+            raise ValueError(f"Sphere: `convention` must be one of {_CONVENTIONS}; "
+                             f"got {self.convention!r}")
+
+    def __repr__(self):
+        extra = "" if self.convention == "ambient" else f", convention={self.convention!r}"
+        return f"Sphere(d={self.d}{extra})"
+
+    @property
+    def max_order(self):  # type: ignore[override]
+        """Any order in the ambient convention; 3 (v, D ṡ, D²ṡ) in the covariant one."""
+        return 10**9 if self.convention == "ambient" else 3
 
     # --- shapes -------------------------------------------------------------------------
     @property
@@ -157,11 +203,89 @@ class Sphere(Manifold):
             for pi, qi, ei in zip(p, q, e, strict=True)
         ))
 
+    def ambient_jet_columns(self, p, derivatives):
+        """The ambient derivatives (x_1, ..., x_K) at p of the curves on the sphere with the
+        frame data ``derivatives`` (orders 1..K, in the sphere's ``convention``), on columns.
+
+        The tangential parts are the data's (covariant: D ṡ and D²ṡ − |v|² v, class
+        docstring); the normal parts follow from |s| = 1, order by order:
+        ``p·x_n = −½ Σ_{i=1}^{n−1} C(n, i) x_i·x_{n−i}``. p: unit-vector columns."""
+        tangential = [self._tangential(p, x) for x in derivatives]
+        if self.convention == "covariant" and len(tangential) >= 3:
+            v, speed2 = tangential[0], _dot(tangential[0], tangential[0])
+            tangential[2] = tuple(a - speed2 * b for a, b in zip(tangential[2], v, strict=True))
+        out = []
+        for n, t in enumerate(tangential, start=1):
+            normal = 0.0
+            for i in range(1, n // 2 + 1):  # the sum is symmetric in i <-> n − i
+                term = math.comb(n, i) * _dot(out[i - 1], out[n - i - 1])
+                normal = normal + (term if 2 * i == n else 2.0 * term)
+            out.append(tuple(a - 0.5 * normal * b for a, b in zip(t, p, strict=True)))
+        return tuple(out)
+
+    def _tangential(self, p, x):
+        """x − (p·x) p on columns."""
+        px = _dot(p, x)
+        return tuple(a - px * b for a, b in zip(x, p, strict=True))
+
     def component_columns(self, p, derivatives, dt):
-        """Eq. (32) on columns: ``exp(p, dt v)`` (k = 1)."""
-        if len(derivatives) != 1:
-            return super().component_columns(p, derivatives, dt)  # raises the k = 1 error
-        return self.exp_columns(p, tuple(dt * v for v in derivatives[0]))
+        """The component on columns: eq. (32), ``exp(p, dt v)``, for a 1-frame; the normalised
+        Taylor polynomial ``P(dt)/|P(dt)|`` of :meth:`ambient_jet_columns` for k >= 2 (class
+        docstring)."""
+        if len(derivatives) == 1:
+            return self.exp_columns(p, tuple(dt * v for v in derivatives[0]))
+        x = self.ambient_jet_columns(p, derivatives)
+        # Σ_{n=1}^{K} x_n dt^n / n! = dt (x_1 + dt/2 (x_2 + dt/3 (x_3 + ...)))
+        acc = x[-1]
+        for n in range(len(x) - 1, 0, -1):
+            acc = tuple(a + (dt / (n + 1)) * b for a, b in zip(x[n - 1], acc, strict=True))
+        return _normalize(tuple(a + dt * b for a, b in zip(p, acc, strict=True)))
+
+    def component(self, p, derivatives, dt):
+        """:meth:`component_columns` for one point: p (d+1,), derivatives a tuple of (d+1,)
+        arrays, dt a scalar; returns (d+1,)."""
+        if len(derivatives) == 1:
+            return self.exp(p, dt * derivatives[0])
+        cols = self.component_columns(unstack(p), tuple(unstack(x) for x in derivatives), dt)
+        return jnp.stack(cols, axis=-1)
+
+    def ambient_jet(self, p, derivatives):
+        """:meth:`ambient_jet_columns` for one point: (x_1, ..., x_K), each (d+1,) — what
+        ``spline.derivative(t_i, n)`` reports at a knot with these data (n <= K)."""
+        cols = self.ambient_jet_columns(unstack(p), tuple(unstack(x) for x in derivatives))
+        return tuple(jnp.stack(c, axis=-1) for c in cols)
+
+    def derivatives_error(self, p, derivatives):
+        """A scalar measuring how far the frame data of orders 2..K at p are from what
+        :func:`~jaxspline.interpolate` accepts (0 where accepted exactly): in the ambient
+        convention, for each order the smaller of |p·x_n| (tangential data) and
+        |p·x_n − p·x̂_n| (x̂_n completed, :meth:`ambient_jet`), relative to 1 + |x_n| +
+        |p·x̂_n|; in the covariant convention the tangent errors |p·x_n| / (1 + |x_n|)."""
+        err = jnp.zeros((), jnp.result_type(p))
+        if self.convention == "covariant":
+            for x in derivatives[1:]:
+                err = jnp.maximum(err, jnp.abs(jnp.dot(p, x)) / (1.0 + safe_norm(x)))
+            return err
+        full = self.ambient_jet(p, derivatives)
+        for x, y in zip(derivatives[1:], full[1:], strict=True):
+            given, implied = jnp.dot(p, x), jnp.dot(p, y)
+            bad = jnp.minimum(jnp.abs(given), jnp.abs(given - implied))
+            err = jnp.maximum(err, bad / (1.0 + safe_norm(x) + jnp.abs(implied)))
+        return err
+
+    def from_normal_coordinates(self, a):
+        """Frame data (orders 1..K, K <= 3, this sphere's convention) of the curve
+        exp_p(c(t)) whose normal coordinates c (tangent at p) have the derivatives
+        ``a`` = (ċ, c̈, c⃛) at the knot. In normal coordinates the Christoffel symbols
+        vanish at p and their first derivatives contract to zero against ċ⊗ċ⊗ċ (their
+        symmetrised part is a curvature term, antisymmetric in two slots), so D ṡ = c̈ and
+        D²ṡ = c⃛ at the knot: the covariant data are ``a``, and the ambient ones
+        (ċ, c̈, c⃛ − |ċ|² ċ) in tangential parts."""
+        if len(a) > 3:
+            raise ValueError("Sphere.from_normal_coordinates: orders up to 3")
+        if self.convention == "covariant" or len(a) < 3:
+            return tuple(a)
+        return (a[0], a[1], a[2] - jnp.sum(a[0] * a[0], axis=-1, keepdims=True) * a[0])
 
     def exp(self, p, v):
         """Eq. (29) at time 1 (:meth:`exp_columns`): p, v of shape (d+1,); returns (d+1,)."""
