@@ -18,6 +18,14 @@ the knot count, 10^3..10^7, vs scipy's builds).
 """
 
 TOPICS = (
-    "decasteljau", "euclidean", "rotations", "manifolds", "grid", "batched", "memory", "compile",
-    "derivatives", "build",
+    "decasteljau",
+    "euclidean",
+    "rotations",
+    "manifolds",
+    "grid",
+    "batched",
+    "memory",
+    "compile",
+    "derivatives",
+    "build",
 )

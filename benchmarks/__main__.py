@@ -75,8 +75,12 @@ def main(argv=None) -> int:
         t0 = time.perf_counter()
         new = module.run(cfg)
         timings[topic] = {"seconds": time.perf_counter() - t0, "loadavg_after": loadavg()}
-        print(f"[{topic}: {len(new)} rows, {timings[topic]['seconds']:.1f} s, "
-              f"load {timings[topic]['loadavg_after']}]", file=sys.stderr, flush=True)
+        print(
+            f"[{topic}: {len(new)} rows, {timings[topic]['seconds']:.1f} s, "
+            f"load {timings[topic]['loadavg_after']}]",
+            file=sys.stderr,
+            flush=True,
+        )
         rows += new
     info["loadavg_end"] = loadavg()
     info["topics"] = timings

@@ -30,8 +30,7 @@ KNOTS = 11
 def _batch(rng, count, dtype):
     man = SE3()
     times = np.cumsum(rng.uniform(0.5, 1.5, (count, KNOTS)), axis=1)
-    pts = np.asarray(man.random_point(jax.random.key(int(rng.integers(1 << 30))),
-                                      (count, KNOTS)))
+    pts = np.asarray(man.random_point(jax.random.key(int(rng.integers(1 << 30))), (count, KNOTS)))
     vel = 0.5 * rng.normal(size=(count, KNOTS, 6))
     make = jax.jit(jax.vmap(lambda t, p, v: js.interpolate(t, p, v, m=2, manifold=man)))
     return make(*(jnp.asarray(x, dtype) for x in (times, pts, vel)))
@@ -61,13 +60,18 @@ def run(cfg: Config) -> list[Row]:
                 block(_sample_chunk(batch))
             best = min(best, time.perf_counter() - t0)
         points = trajectories * per_traj
-        rows.append(Row(
-            topic="batched SE3 generation", name=f"SE3 m=2, {jnp.dtype(dtype).name}",
-            n=points, ours=points / best, unit="pts/s",
-            note=f"{trajectories} trajectories x {per_traj} samples, {chunk} per call; "
-                 f"{best:.3g} s total",
-            extra={"seconds": best, "trajectories": trajectories, "chunk": chunk},
-        ))
+        rows.append(
+            Row(
+                topic="batched SE3 generation",
+                name=f"SE3 m=2, {jnp.dtype(dtype).name}",
+                n=points,
+                ours=points / best,
+                unit="pts/s",
+                note=f"{trajectories} trajectories x {per_traj} samples, {chunk} per call; "
+                f"{best:.3g} s total",
+                extra={"seconds": best, "trajectories": trajectories, "chunk": chunk},
+            )
+        )
     # The same work through shard_batch (one chunk), checked against the single-device result.
     batch = _batch(rng, chunk, jnp.float64)
     single = np.asarray(_sample_chunk(batch))
@@ -81,11 +85,16 @@ def run(cfg: Config) -> list[Row]:
     t0 = time.perf_counter()
     block(_sample_chunk(batch))
     sec_single = time.perf_counter() - t0
-    rows.append(Row(
-        topic="batched SE3 generation",
-        name=f"js.shard_batch over {jax.device_count()} device(s), float64",
-        n=chunk * per_traj, ours=sec, base=sec_single, baseline="lax.map on one device",
-        note=f"max |sharded − single-device| = {diff:.1g}",
-        extra={"devices": jax.device_count(), "max_abs_diff": diff},
-    ))
+    rows.append(
+        Row(
+            topic="batched SE3 generation",
+            name=f"js.shard_batch over {jax.device_count()} device(s), float64",
+            n=chunk * per_traj,
+            ours=sec,
+            base=sec_single,
+            baseline="lax.map on one device",
+            note=f"max |sharded − single-device| = {diff:.1g}",
+            extra={"devices": jax.device_count(), "max_abs_diff": diff},
+        )
+    )
     return rows

@@ -69,8 +69,11 @@ def _scipy(times, points, vel, rot, q):
 def run(cfg: Config) -> list[Row]:
     rng = np.random.default_rng(17)
     sizes = (10**3,) if cfg.smoke else SIZES
-    names = ("R^3", "SO3 matrix") if cfg.smoke else (
-        "R^3", "SO3 matrix", "SO3 quaternion", "SE3", "S^2")
+    names = (
+        ("R^3", "SO3 matrix")
+        if cfg.smoke
+        else ("R^3", "SO3 matrix", "SO3 quaternion", "SE3", "S^2")
+    )
     rows = []
     for name in names:
         for n in sizes:
@@ -82,11 +85,22 @@ def run(cfg: Config) -> list[Row]:
             ours = _ours(times, points, vel, manifold, q)
             base, baseline = None, ""
             if name == "R^3":
-                base, baseline = _scipy(times, points, vel, None, np.asarray(q)), \
-                    "CubicHermiteSpline"
+                base, baseline = (
+                    _scipy(times, points, vel, None, np.asarray(q)),
+                    "CubicHermiteSpline",
+                )
             elif rot is not None and n <= MAX_ROTATION_SPLINE:
                 base, baseline = _scipy(times, None, None, rot, np.asarray(q)), "RotationSpline"
-            rows.append(Row(topic="build + first evaluation", name=f"{name}, {n:.0e} knots",
-                            n=n, ours=ours, base=base, baseline=baseline, unit="s compile",
-                            note="interpolate (value checks) + first spline(t), 1000 queries"))
+            rows.append(
+                Row(
+                    topic="build + first evaluation",
+                    name=f"{name}, {n:.0e} knots",
+                    n=n,
+                    ours=ours,
+                    base=base,
+                    baseline=baseline,
+                    unit="s compile",
+                    note="interpolate (value checks) + first spline(t), 1000 queries",
+                )
+            )
     return rows

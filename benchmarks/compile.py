@@ -29,19 +29,29 @@ def run(cfg: Config) -> list[Row]:
     times = knot_times(rng, n_knots)
     tj = jnp.asarray(rng.uniform(times[0], times[-1], n))
     q = SO3(representation="quaternion")
-    r3 = js.interpolate(times, rng.normal(size=(n_knots, 3)), rng.normal(size=(n_knots, 3)),
-                        m=2)
-    so3q = js.interpolate(times, q.random_point(jax.random.key(1), (n_knots,)),
-                          0.5 * rng.normal(size=(n_knots, 3)), m=2, manifold=q)
+    r3 = js.interpolate(times, rng.normal(size=(n_knots, 3)), rng.normal(size=(n_knots, 3)), m=2)
+    so3q = js.interpolate(
+        times,
+        q.random_point(jax.random.key(1), (n_knots,)),
+        0.5 * rng.normal(size=(n_knots, 3)),
+        m=2,
+        manifold=q,
+    )
     so3m = so3q.replace(points=SO3.quaternion_to_matrix(so3q.points), manifold=SO3())
     s2 = Sphere(2)
     p = s2.random_point(jax.random.key(2), (n_knots,))
     v = jax.vmap(lambda k, x: s2.random_tangent(k, x, 0.5))(
-        jax.random.split(jax.random.key(3), n_knots), p)
+        jax.random.split(jax.random.key(3), n_knots), p
+    )
     sph = js.interpolate(times, p, v, m=2, manifold=s2)
     se3 = SE3()
-    se3s = js.interpolate(times, se3.random_point(jax.random.key(4), (n_knots,)),
-                          0.5 * rng.normal(size=(n_knots, 6)), m=2, manifold=se3)
+    se3s = js.interpolate(
+        times,
+        se3.random_point(jax.random.key(4), (n_knots,)),
+        0.5 * rng.normal(size=(n_knots, 6)),
+        m=2,
+        manifold=se3,
+    )
     call = lambda s, t: s(t)  # noqa: E731
     rows = lambda s, t: s(t, layout="rows")  # noqa: E731
     cases = [

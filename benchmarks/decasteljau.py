@@ -81,18 +81,23 @@ def run(cfg: Config) -> list[Row]:
             )
             counts = evaluation_counts(m)
             ts, dc = counts["two_step"], counts["decasteljau"]
-            rows.append(Row(
-                topic="two-step vs de Casteljau",
-                name=f"{name}, m={m}",
-                n=n,
-                ours=median(times["two"]),
-                base=median(times["cas"]),
-                baseline="generalized de Casteljau",
-                target=TARGETS.get((name, m)),
-                note=f"exp/log per point: {ts.exp}/{ts.log} vs {dc.exp}/{dc.log}",
-                extra={"per_round_ratio": ratio_median(times["cas"], times["two"]),
-                       "exp_log_two_step": [ts.exp, ts.log],
-                       "exp_log_decasteljau": [dc.exp, dc.log],
-                       "times_two_step": times["two"], "times_decasteljau": times["cas"]},
-            ))
+            rows.append(
+                Row(
+                    topic="two-step vs de Casteljau",
+                    name=f"{name}, m={m}",
+                    n=n,
+                    ours=median(times["two"]),
+                    base=median(times["cas"]),
+                    baseline="generalized de Casteljau",
+                    target=TARGETS.get((name, m)),
+                    note=f"exp/log per point: {ts.exp}/{ts.log} vs {dc.exp}/{dc.log}",
+                    extra={
+                        "per_round_ratio": ratio_median(times["cas"], times["two"]),
+                        "exp_log_two_step": [ts.exp, ts.log],
+                        "exp_log_decasteljau": [dc.exp, dc.log],
+                        "times_two_step": times["two"],
+                        "times_decasteljau": times["cas"],
+                    },
+                )
+            )
     return rows

@@ -34,9 +34,15 @@ def _cell(manifold: str, case: str, path: str) -> dict:
     from jaxspline import _jets
     from jaxspline.manifolds import SE3, SO, SO3, Euclidean, Product, Sphere
 
-    mans = {"R3": Euclidean(3), "SO3": SO3(), "SO3_quat": SO3(representation="quaternion"),
-            "SO3xR3": Product(SO3(), Euclidean(3)), "SE3": SE3(), "S2": Sphere(2),
-            "SO4": SO(4)}
+    mans = {
+        "R3": Euclidean(3),
+        "SO3": SO3(),
+        "SO3_quat": SO3(representation="quaternion"),
+        "SO3xR3": Product(SO3(), Euclidean(3)),
+        "SE3": SE3(),
+        "S2": Sphere(2),
+        "SO4": SO(4),
+    }
     man = mans[manifold]
     _jets.STACKED_MAX_POINTS = 10**9 if path == "stacked" else 0
 
@@ -64,15 +70,16 @@ def _cell(manifold: str, case: str, path: str) -> dict:
     jax.block_until_ready(s(jnp.linspace(0.0, 3.2, 7)))  # warm-up evaluation
     t0 = time.perf_counter()
     if case.startswith("tune_"):
-        out = js.tune(s, case[len("tune_"):], free=("velocities", "times"), steps=5)
+        out = js.tune(s, case[len("tune_") :], free=("velocities", "times"), steps=5)
     else:
         out = jax.jit(jax.grad(lambda sp: js.energy(sp, 3)))(s)
     jax.block_until_ready(out)
     first = time.perf_counter() - t0
     t0 = time.perf_counter()
     if case.startswith("tune_"):
-        jax.block_until_ready(js.tune(s, case[len("tune_"):], free=("velocities", "times"),
-                                      steps=5))
+        jax.block_until_ready(
+            js.tune(s, case[len("tune_") :], free=("velocities", "times"), steps=5)
+        )
     second = time.perf_counter() - t0
     return {"first_s": first, "second_s": second if case.startswith("tune_") else None}
 
@@ -89,39 +96,53 @@ def _run_cell(manifold, case, path):
 
 
 def run(cfg: Config) -> list[Row]:
-    cells = ([("SO3", "tune_acceleration")] if cfg.smoke
-             else [(m, c) for c in CASES for m in MANIFOLDS])
+    cells = (
+        [("SO3", "tune_acceleration")] if cfg.smoke else [(m, c) for c in CASES for m in MANIFOLDS]
+    )
     rows = []
     for manifold, case in cells:
         new = _run_cell(manifold, case, "stacked")
         old = _run_cell(manifold, case, "jet")
-        label = {"tune_acceleration": 'js.tune(s, "acceleration")',
-                 "tune_jerk": 'js.tune(s, "jerk")',
-                 "grad_energy3": "jax.grad(js.energy(s, 3))"}[case]
+        label = {
+            "tune_acceleration": 'js.tune(s, "acceleration")',
+            "tune_jerk": 'js.tune(s, "jerk")',
+            "grad_energy3": "jax.grad(js.energy(s, 3))",
+        }[case]
         target = 10.0 if case != "tune_acceleration" else 5.0
         note = f"target <= {target:g} s"
         if new and new["second_s"] is not None:
             note += f"; second call {new['second_s'] * 1e3:.0f} ms"
             if old and old["second_s"] is not None:
                 note += f" (jet {old['second_s'] * 1e3:.0f} ms)"
-        rows.append(Row(
-            topic="first call: tune and gradients", name=f"{manifold} {label}", n=5,
-            ours=new["first_s"] if new else float(TIMEOUT_S),
-            base=old["first_s"] if old else float(TIMEOUT_S),
-            baseline="jax.experimental.jet" + ("" if old else f" (> {TIMEOUT_S} s, timed out)"),
-            unit="s compile", note=note,
-        ))
+        rows.append(
+            Row(
+                topic="first call: tune and gradients",
+                name=f"{manifold} {label}",
+                n=5,
+                ours=new["first_s"] if new else float(TIMEOUT_S),
+                base=old["first_s"] if old else float(TIMEOUT_S),
+                baseline="jax.experimental.jet" + ("" if old else f" (> {TIMEOUT_S} s, timed out)"),
+                unit="s compile",
+                note=note,
+            )
+        )
     if not cfg.smoke:
         for manifold in ("SO3", "SE3", "S2"):
             new = _run_cell(manifold, "steady", "stacked")
             old = _run_cell(manifold, "steady", "jet")
             for n in ("5", "33", "101"):
-                rows.append(Row(
-                    topic="steady state: gradient of the jerk energy",
-                    name=f"{manifold} jax.grad(js.energy(s, 3)), {n} knots, stacked forced",
-                    n=int(n), ours=new[n], base=old[n], baseline="jax.experimental.jet",
-                    unit="s", note="the default is stacked up to 512 grid points (33 knots)",
-                ))
+                rows.append(
+                    Row(
+                        topic="steady state: gradient of the jerk energy",
+                        name=f"{manifold} jax.grad(js.energy(s, 3)), {n} knots, stacked forced",
+                        n=int(n),
+                        ours=new[n],
+                        base=old[n],
+                        baseline="jax.experimental.jet",
+                        unit="s",
+                        note="the default is stacked up to 512 grid points (33 knots)",
+                    )
+                )
     return rows
 
 

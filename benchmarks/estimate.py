@@ -22,10 +22,10 @@ def motion(t):
     a = np.array([[0.8, 0.3, 0.05], [0.6, 0.25, 0.04], [0.3, 0.1, 0.03]])
     w = 2 * np.pi * f
     pos = np.stack([np.sum(a[i] * np.sin(w[i] * t[:, None] + i), -1) for i in range(3)], -1)
-    vel = np.stack([np.sum(a[i] * w[i] * np.cos(w[i] * t[:, None] + i), -1) for i in range(3)],
-                   -1)
-    rv = np.stack([np.sum(a[i] * np.cos(w[i] * t[:, None] * 0.8 + 2 * i), -1) for i in range(3)],
-                  -1)
+    vel = np.stack([np.sum(a[i] * w[i] * np.cos(w[i] * t[:, None] + i), -1) for i in range(3)], -1)
+    rv = np.stack(
+        [np.sum(a[i] * np.cos(w[i] * t[:, None] * 0.8 + 2 * i), -1) for i in range(3)], -1
+    )
     return pos, rv, vel
 
 
@@ -72,12 +72,23 @@ def run(dt=0.2, duration=20.0, hold=50):
     rows.append(("jaxspline k = 1, recorded velocities", pos_rms(s(jnp.asarray(tq))), None))
     d = js.estimate_derivatives(tj, jnp.asarray(pos_rec), r3, order=2)
     s = js.interpolate(tj, jnp.asarray(pos_rec), jnp.asarray(vel), d[1], m=2)
-    rows.append(("jaxspline k = 2, recorded velocities + central acc.",
-                 pos_rms(s(jnp.asarray(tq))), None))
-    rows.append(("scipy CubicSpline / RotationSpline (points only)",
-                 pos_rms(CubicSpline(t, pos_rec)(tq)), rot_rms(RotationSpline(t, rot_rec)(tq))))
-    rows.append(("scipy CubicHermiteSpline, recorded velocities",
-                 pos_rms(CubicHermiteSpline(t, pos_rec, vel)(tq)), None))
+    rows.append(
+        ("jaxspline k = 2, recorded velocities + central acc.", pos_rms(s(jnp.asarray(tq))), None)
+    )
+    rows.append(
+        (
+            "scipy CubicSpline / RotationSpline (points only)",
+            pos_rms(CubicSpline(t, pos_rec)(tq)),
+            rot_rms(RotationSpline(t, rot_rec)(tq)),
+        )
+    )
+    rows.append(
+        (
+            "scipy CubicHermiteSpline, recorded velocities",
+            pos_rms(CubicHermiteSpline(t, pos_rec, vel)(tq)),
+            None,
+        )
+    )
     return rows
 
 

@@ -58,15 +58,31 @@ def run(cfg: Config) -> list[Row]:
     topic = "R^3 random queries (101 knots)"
 
     def row(name, ours, base, baseline, target=None, note=""):
-        return Row(topic=topic, name=name, n=n, ours=median(t[ours]), base=median(t[base]),
-                   baseline=baseline, target=target, note=note,
-                   extra={"per_round_ratio": ratio_median(t[base], t[ours]),
-                          "times_ours": t[ours], "times_base": t[base]})
+        return Row(
+            topic=topic,
+            name=name,
+            n=n,
+            ours=median(t[ours]),
+            base=median(t[base]),
+            baseline=baseline,
+            target=target,
+            note=note,
+            extra={
+                "per_round_ratio": ratio_median(t[base], t[ours]),
+                "times_ours": t[ours],
+                "times_base": t[base],
+            },
+        )
 
     return [
         row("C^2 (m=2) spline(t)", "js2", "chs", "scipy CubicHermiteSpline (C^1)", 2.0),
         row("C^2 (m=2) spline(t)", "js2", "bp2", "scipy BPoly.from_derivatives, C^2", 10.0),
         row("C^4 (m=4) spline(t)", "js4", "bp4", "scipy BPoly.from_derivatives, C^4"),
-        row('C^2 spline(t, layout="rows")', "generic2", "chs",
-            "scipy CubicHermiteSpline (C^1)", note="the row layout"),
+        row(
+            'C^2 spline(t, layout="rows")',
+            "generic2",
+            "chs",
+            "scipy CubicHermiteSpline (C^1)",
+            note="the row layout",
+        ),
     ]

@@ -49,17 +49,28 @@ def run(rate=200.0, duration=20.0, sigma_pos=0.005, sigma_deg=0.5, spacing=0.2, 
     sp = np.stack([make_smoothing_spline(t, noisy_pos[:, i])(t) for i in range(3)], -1)
     rvn = noisy_rot.as_rotvec()
     sr = np.stack([make_smoothing_spline(t, rvn[:, i])(t) for i in range(3)], -1)
-    rows.append(("scipy make_smoothing_spline (GCV)", pos_rms(sp),
-                 rot_rms(Rotation.from_rotvec(sr)), time.perf_counter() - start))
+    rows.append(
+        (
+            "scipy make_smoothing_spline (GCV)",
+            pos_rms(sp),
+            rot_rms(Rotation.from_rotvec(sr)),
+            time.perf_counter() - start,
+        )
+    )
     man = js.Product(js.SO3(), js.Euclidean(3))
     samples = (jnp.asarray(noisy_rot.as_matrix()), jnp.asarray(noisy_pos))
     for k in (1, 2):
         start = time.perf_counter()
-        s, info = js.fit(t, samples, knot_spacing=spacing, manifold=man, k=k, info=True,
-                         steps=300)
+        s, info = js.fit(t, samples, knot_spacing=spacing, manifold=man, k=k, info=True, steps=300)
         r, x = s(jnp.asarray(t))
-        rows.append((f"jaxspline fit, k = {k}, knots every {spacing} s", pos_rms(x),
-                     rot_rms(Rotation.from_matrix(np.asarray(r))), time.perf_counter() - start))
+        rows.append(
+            (
+                f"jaxspline fit, k = {k}, knots every {spacing} s",
+                pos_rms(x),
+                rot_rms(Rotation.from_matrix(np.asarray(r))),
+                time.perf_counter() - start,
+            )
+        )
     return rows
 
 

@@ -72,16 +72,30 @@ def _case(cfg, spline, num, label, target):
     n = shape[0]
     extra = {"bytes": nbytes, "medians": med, "times": t}
     return [
-        Row(topic="uniform grid vs roofline", name=f"{label}, into a reused buffer (out=)",
-            n=n, ours=med["grid_inplace"], base=inplace, kind="slowdown",
-            baseline="write the same bytes in place", target=target,
+        Row(
+            topic="uniform grid vs roofline",
+            name=f"{label}, into a reused buffer (out=)",
+            n=n,
+            ours=med["grid_inplace"],
+            base=inplace,
+            kind="slowdown",
+            baseline="write the same bytes in place",
+            target=target,
             note=f"{nbytes / 2**20:.0f} MiB; roofline {gbs(inplace)}, grid "
-                 f"{gbs(med['grid_inplace'])}", extra=extra),
-        Row(topic="uniform grid vs roofline", name=f"{label}, fresh output", n=n,
-            ours=med["grid_fresh"], base=fresh, kind="slowdown",
+            f"{gbs(med['grid_inplace'])}",
+            extra=extra,
+        ),
+        Row(
+            topic="uniform grid vs roofline",
+            name=f"{label}, fresh output",
+            n=n,
+            ours=med["grid_fresh"],
+            base=fresh,
+            kind="slowdown",
             baseline="allocate + write the same bytes",
-            note=f"XLA fresh {gbs(med['fill_fresh_xla'])}, numpy fresh "
-                 f"{gbs(med['fill_fresh_np'])}", extra=extra),
+            note=f"XLA fresh {gbs(med['fill_fresh_xla'])}, numpy fresh {gbs(med['fill_fresh_np'])}",
+            extra=extra,
+        ),
     ]
 
 
@@ -89,11 +103,15 @@ def run(cfg: Config) -> list[Row]:
     rng = np.random.default_rng(4)
     n_knots = 101
     times = knot_times(rng, n_knots)
-    r3 = js.interpolate(times, rng.normal(size=(n_knots, 3)), rng.normal(size=(n_knots, 3)),
-                        m=2)
+    r3 = js.interpolate(times, rng.normal(size=(n_knots, 3)), rng.normal(size=(n_knots, 3)), m=2)
     man = SO3(representation="quaternion")
-    so3 = js.interpolate(times, man.random_point(jax.random.key(5), (n_knots,)),
-                         0.5 * rng.normal(size=(n_knots, 3)), m=2, manifold=man)
+    so3 = js.interpolate(
+        times,
+        man.random_point(jax.random.key(5), (n_knots,)),
+        0.5 * rng.normal(size=(n_knots, 3)),
+        m=2,
+        manifold=man,
+    )
     rows = _case(cfg, r3, cfg.size(100_000, 1000), "R^3 m=2", 2.0)
     rows += _case(cfg, so3, cfg.size(10_000, 100), "SO3 quaternion m=2", None)
     return rows

@@ -36,8 +36,10 @@ def _spline(manifold, times, seed, dtype):
     key_p, key_v = jax.random.split(jax.random.key(seed))
     points = manifold.random_point(key_p, (n,))
     keys = jax.random.split(key_v, n)
-    vel = [manifold.random_tangent(k, jax.tree.map(lambda x, i=i: x[i], points), 0.5)
-           for i, k in enumerate(keys)]
+    vel = [
+        manifold.random_tangent(k, jax.tree.map(lambda x, i=i: x[i], points), 0.5)
+        for i, k in enumerate(keys)
+    ]
     vel = jax.tree.map(lambda *x: jnp.stack(x), *vel)
     s = js.interpolate(times, points, vel, m=2, manifold=manifold)
     return jax.tree.map(lambda x: x.astype(dtype), s)
@@ -69,12 +71,23 @@ def run(cfg: Config) -> list[Row]:
         }
         t = side_by_side(fns, max(3, cfg.reps // 2) if not cfg.smoke else cfg.reps)
         topic = "every manifold, random queries (101 knots)"
-        for base, baseline in (("rotspline", "scipy RotationSpline (C^2)"),
-                               ("rows", 'the row layout spline(t, layout="rows")')):
-            out.append(Row(
-                topic=topic, name=f"{name} spline(t)", n=n, ours=median(t["cols"]),
-                base=median(t[base]), baseline=baseline,
-                extra={"per_round_ratio": ratio_median(t[base], t["cols"]),
-                       "times_ours": t["cols"], "times_base": t[base]},
-            ))
+        for base, baseline in (
+            ("rotspline", "scipy RotationSpline (C^2)"),
+            ("rows", 'the row layout spline(t, layout="rows")'),
+        ):
+            out.append(
+                Row(
+                    topic=topic,
+                    name=f"{name} spline(t)",
+                    n=n,
+                    ours=median(t["cols"]),
+                    base=median(t[base]),
+                    baseline=baseline,
+                    extra={
+                        "per_round_ratio": ratio_median(t[base], t["cols"]),
+                        "times_ours": t["cols"],
+                        "times_base": t[base],
+                    },
+                )
+            )
     return out

@@ -60,18 +60,40 @@ def run(cfg: Config) -> list[Row]:
     topic = "SO3 random queries (101 knots)"
 
     def row(name, ours, base, baseline, target=None, note=""):
-        return Row(topic=topic, name=name, n=n, ours=median(t[ours]), base=median(t[base]),
-                   baseline=baseline, target=target, note=note,
-                   extra={"per_round_ratio": ratio_median(t[base], t[ours]),
-                          "times_ours": t[ours], "times_base": t[base]})
+        return Row(
+            topic=topic,
+            name=name,
+            n=n,
+            ours=median(t[ours]),
+            base=median(t[base]),
+            baseline=baseline,
+            target=target,
+            note=note,
+            extra={
+                "per_round_ratio": ratio_median(t[base], t[ours]),
+                "times_ours": t[ours],
+                "times_base": t[base],
+            },
+        )
 
     rows = [
         row("C^2 quaternion spline(t)", "quat", "rotspline", "scipy RotationSpline (C^2)", 5.0),
         row("C^2 quaternion spline(t)", "quat", "slerp", "scipy Slerp (C^0)"),
-        row("C^2 matrix spline(t)", "matrix_fast", "rotspline",
-            "scipy RotationSpline (C^2)", 5.0, note="(N, 3, 3) output"),
-        row('C^2 matrix spline(t, layout="rows")', "matrix_generic", "rotspline",
-            "scipy RotationSpline (C^2)", note="(N, 3, 3) output"),
+        row(
+            "C^2 matrix spline(t)",
+            "matrix_fast",
+            "rotspline",
+            "scipy RotationSpline (C^2)",
+            5.0,
+            note="(N, 3, 3) output",
+        ),
+        row(
+            'C^2 matrix spline(t, layout="rows")',
+            "matrix_generic",
+            "rotspline",
+            "scipy RotationSpline (C^2)",
+            note="(N, 3, 3) output",
+        ),
     ]
     cr = _splines_package(quats, times)
     if cr is not None:
@@ -80,10 +102,16 @@ def run(cfg: Config) -> list[Row]:
         small = side_by_side({"cr": lambda: cr.evaluate(t_small)}, max(1, cfg.reps // 3))
         per_base = median(small["cr"]) / n_small
         per_ours = median(t["quat"]) / n
-        rows.append(Row(
-            topic=topic, name="C^2 quaternion spline(t), per point", n=n, ours=per_ours * n,
-            base=per_base * n, baseline="splines.quaternion.CatmullRom (C^1)",
-            note=f"splines timed on {n_small} points (Python loop), scaled per point",
-            extra={"splines_points": n_small, "splines_times": small["cr"]},
-        ))
+        rows.append(
+            Row(
+                topic=topic,
+                name="C^2 quaternion spline(t), per point",
+                n=n,
+                ours=per_ours * n,
+                base=per_base * n,
+                baseline="splines.quaternion.CatmullRom (C^1)",
+                note=f"splines timed on {n_small} points (Python loop), scaled per point",
+                extra={"splines_points": n_small, "splines_times": small["cr"]},
+            )
+        )
     return rows

@@ -80,13 +80,16 @@ TUNERS = {
 
 
 def part1():
-    print("Part 1: acceleration energy / natural cubic (original times); mean [min, max] over "
-          f"{SEEDS} seeds; in parentheses: / natural cubic at the tuned times")
+    print(
+        "Part 1: acceleration energy / natural cubic (original times); mean [min, max] over "
+        f"{SEEDS} seeds; in parentheses: / natural cubic at the tuned times"
+    )
     print(f"{'m':>2}  {'configuration':<26} {'ratio':>26} {'(tuned-time bound)':>20}")
     for m in range(1, 5):
         problems = [problem(seed, m) for seed in range(SEEDS)]
-        bounds = np.array([natural_energy(np.asarray(s.times), np.asarray(s.points))
-                           for s in problems])
+        bounds = np.array(
+            [natural_energy(np.asarray(s.times), np.asarray(s.points)) for s in problems]
+        )
         initial = np.array([float(js.energy(s, 2)) for s in problems])
         r = initial / bounds
         print(f"{m:>2}  {'initial':<26} {r.mean():>9.4f} [{r.min():.4f}, {r.max():.4f}]")
@@ -97,21 +100,34 @@ def part1():
             r = energy / bounds
             extra = ""
             if "times" in name:
-                tb = np.array([natural_energy(np.asarray(tuned.times[i]), np.asarray(s.points))
-                               for i, s in enumerate(problems)])
+                tb = np.array(
+                    [
+                        natural_energy(np.asarray(tuned.times[i]), np.asarray(s.points))
+                        for i, s in enumerate(problems)
+                    ]
+                )
                 r2 = energy / tb
                 extra = f"({r2.mean():.4f} [{r2.min():.4f}, {r2.max():.4f}])"
             conv = int(np.sum(np.asarray(hist.converged)))
-            print(f"{m:>2}  {name:<26} {r.mean():>9.4f} [{r.min():.4f}, {r.max():.4f}]"
-                  f" {extra:>20}  converged {conv}/{SEEDS}")
+            print(
+                f"{m:>2}  {name:<26} {r.mean():>9.4f} [{r.min():.4f}, {r.max():.4f}]"
+                f" {extra:>20}  converged {conv}/{SEEDS}"
+            )
 
 
 def part2():
     print("\nPart 2: one jit(vmap(tune)) call, m = 2, all velocities free, 50 steps")
-    run = jax.jit(jax.vmap(lambda s: js.tune(s, "acceleration", free="velocities", steps=50,
-                                             free_end_velocities=True)))
-    print(f"{'problems':>9} {'first call s':>13} {'second call s':>14} {'converged':>10} "
-          f"{'mean steps':>10}")
+    run = jax.jit(
+        jax.vmap(
+            lambda s: js.tune(
+                s, "acceleration", free="velocities", steps=50, free_end_velocities=True
+            )
+        )
+    )
+    print(
+        f"{'problems':>9} {'first call s':>13} {'second call s':>14} {'converged':>10} "
+        f"{'mean steps':>10}"
+    )
     for batch in (1, 100, 1000):
         batched = stack([problem(seed, 2, random_velocities=True) for seed in range(batch)])
         t0 = time.perf_counter()

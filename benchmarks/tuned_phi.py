@@ -45,8 +45,9 @@ def planar():
 def so3():
     """A rotation sequence about changing axes, velocities by central differences of log."""
     man = jm.SO3()
-    angles = np.array([[0.0, 0.0, 0.0], [0.9, 0.2, 0.0], [0.9, 1.0, 0.4], [0.2, 1.4, 1.2],
-                       [-0.5, 1.0, 1.6]])
+    angles = np.array(
+        [[0.0, 0.0, 0.0], [0.9, 0.2, 0.0], [0.9, 1.0, 0.4], [0.2, 1.4, 1.2], [-0.5, 1.0, 1.6]]
+    )
     rotations = jax.vmap(lambda w: man.exp(jnp.eye(3), w))(jnp.asarray(angles))
     times = jnp.array([0.0, 1.0, 2.0, 3.0, 4.0])
     n = len(times)
@@ -94,8 +95,10 @@ def rows(name, spline):
 
 def main():
     table = rows("planar R^2", planar()) + rows("SO(3)", so3())
-    header = (f"{'example':<11} {'configuration':<32} {'E (accel.)':>11} {'E/E_phi2':>8} "
-              f"{'peak acc.':>10} {'peak/phi2':>9} {'steps':>5} {'time s':>7}")
+    header = (
+        f"{'example':<11} {'configuration':<32} {'E (accel.)':>11} {'E/E_phi2':>8} "
+        f"{'peak acc.':>10} {'peak/phi2':>9} {'steps':>5} {'time s':>7}"
+    )
     print()
     print(header)
     print("-" * len(header))
@@ -104,10 +107,13 @@ def main():
         base.setdefault(name, (e, a))
         e0, a0 = base[name]
         st = "" if steps is None else str(steps)
-        print(f"{name:<11} {label:<32} {e:>11.5g} {e / e0:>8.4f} {a:>10.5g} {a / a0:>9.4f} "
-              f"{st:>5} {seconds:>7.1f}")
-    print("\n(time includes compilation; E and peak from 201 samples / exact or 16-node "
-          "quadrature)")
+        print(
+            f"{name:<11} {label:<32} {e:>11.5g} {e / e0:>8.4f} {a:>10.5g} {a / a0:>9.4f} "
+            f"{st:>5} {seconds:>7.1f}"
+        )
+    print(
+        "\n(time includes compilation; E and peak from 201 samples / exact or 16-node quadrature)"
+    )
 
 
 if __name__ == "__main__":

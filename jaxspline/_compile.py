@@ -33,6 +33,7 @@ except ImportError:  # pragma: no cover - a JAX without it: never pass the optio
     def _at_top_level() -> bool:
         return False
 
+
 #: XLA options for every program jaxspline jits itself (module docstring).
 COMPILER_OPTIONS: dict = {"xla_cpu_use_fusion_emitters": False}
 

@@ -100,7 +100,8 @@ def _central(times, points, manifold, order, periodic=False):
     if periodic:  # the last knot is the first: the same base point, bit for bit
         at = jax.tree.map(lambda a: a[jnp.arange(n) % (n - 1)], points)
     logs = jax.vmap(lambda p, q: jax.vmap(lambda b: manifold.log(p, b))(q))(
-        at, jax.tree.map(lambda a: a[nb], points))
+        at, jax.tree.map(lambda a: a[nb], points)
+    )
     leaves, tree = jax.tree.flatten(logs)
     per_leaf = [leaf(u) for u in leaves]
     derivs = [jax.tree.unflatten(tree, [d[j] for d in per_leaf]) for j in range(order)]
@@ -108,8 +109,17 @@ def _central(times, points, manifold, order, periodic=False):
     return jax.vmap(manifold.from_normal_coordinates)(tuple(derivs))
 
 
-def estimate_derivatives(times, points, manifold=None, order: int = 1, method: str = "central",
-                         *, m: int | None = None, steps: int = 100, periodic: bool = False):
+def estimate_derivatives(
+    times,
+    points,
+    manifold=None,
+    order: int = 1,
+    method: str = "central",
+    *,
+    m: int | None = None,
+    steps: int = 100,
+    periodic: bool = False,
+):
     """Velocities (``order=1``) or velocities and accelerations (``order=2``) at the knots,
     from the points alone (module docstring for the formulas).
 
@@ -149,24 +159,34 @@ def estimate_derivatives(times, points, manifold=None, order: int = 1, method: s
     if manifold is None:
         manifold = Euclidean(jax.tree.leaves(points)[0].shape[-1])
     if times.ndim != 1 or times.shape[0] < 2:
-        raise ValueError(f"estimate_derivatives: `times` must have shape (n,), n >= 2; got "
-                         f"{times.shape}")
+        raise ValueError(
+            f"estimate_derivatives: `times` must have shape (n,), n >= 2; got {times.shape}"
+        )
     if order > manifold.max_order:
         raise ValueError(
             f"estimate_derivatives: {manifold} takes frames up to order {manifold.max_order}; "
-            f"got order={order}")
+            f"got order={order}"
+        )
     if periodic and times.shape[0] < 4:
-        raise ValueError("estimate_derivatives: a closed curve needs at least 4 knots (3 "
-                         "distinct points)")
+        raise ValueError(
+            "estimate_derivatives: a closed curve needs at least 4 knots (3 distinct points)"
+        )
     derivatives = _central(times, points, manifold, order, periodic)
     if method == "central":
         return derivatives
-    spline = interpolate(times, points, *derivatives, m=max(2, order) if m is None else m,
-                         manifold=manifold, periodic=periodic)
+    spline = interpolate(
+        times,
+        points,
+        *derivatives,
+        m=max(2, order) if m is None else m,
+        manifold=manifold,
+        periodic=periodic,
+    )
     free = ("velocities", "accelerations", "derivatives_3")[:order]
     objective = ("acceleration", "jerk", "snap")[order - 1]
     # A closed curve keeps its wrap knot (first = last) at the central estimate: tuning the
     # two ends separately would open it.
-    tuned, _ = tune(spline, objective, free=free, steps=steps,
-                    free_end_velocities=not periodic, progress=False)
+    tuned, _ = tune(
+        spline, objective, free=free, steps=steps, free_end_velocities=not periodic, progress=False
+    )
     return tuple(tuned.derivatives)

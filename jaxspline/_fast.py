@@ -46,15 +46,21 @@ __all__ = [
 
 
 def _locate(spline, t):
-    return locate(spline.times, t, clamp=spline.extrapolate == "clamp",
-                  periodic=spline.extrapolate == "periodic")
+    return locate(
+        spline.times,
+        t,
+        clamp=spline.extrapolate == "clamp",
+        periodic=spline.extrapolate == "periodic",
+    )
 
 
 def _frame_columns(spline):
     """The knot points and derivatives as columns (pytrees of ``(n,)`` arrays)."""
     man = spline.manifold
-    return (man.to_columns(spline.points),
-            tuple(man.tangent_to_columns(d) for d in spline._engine_derivatives))
+    return (
+        man.to_columns(spline.points),
+        tuple(man.tangent_to_columns(d) for d in spline._engine_derivatives),
+    )
 
 
 def _gather(tree, idx):
@@ -85,7 +91,8 @@ def _blocked(fn, total: int, block: int, out, offset_scale: int = 1):
         part = fn(start, block)
         return jax.tree.map(
             lambda o, p: jax.lax.dynamic_update_slice_in_dim(o, p, start * offset_scale, 0),
-            out, part,
+            out,
+            part,
         )
 
     return jax.lax.fori_loop(0, num, body, out)
@@ -98,10 +105,14 @@ def _query_columns(spline, tf):
     pts, ders = _frame_columns(spline)
     nxt = idx + 1
     return segment_columns(
-        spline.manifold, spline.smoothing,
-        _gather(pts, idx), tuple(_gather(d, idx) for d in ders),
-        _gather(pts, nxt), tuple(_gather(d, nxt) for d in ders),
-        h, tau,
+        spline.manifold,
+        spline.smoothing,
+        _gather(pts, idx),
+        tuple(_gather(d, idx) for d in ders),
+        _gather(pts, nxt),
+        tuple(_gather(d, nxt) for d in ders),
+        h,
+        tau,
     )
 
 
@@ -129,7 +140,9 @@ def _columns_blocked(spline, tf, block):
         return _query_columns(spline, tf)
     return _blocked(
         lambda start, size: _query_columns(spline, jax.lax.dynamic_slice_in_dim(tf, start, size)),
-        total, block, _zeros(_spec(lambda x: _query_columns(spline, x), tf, total)),
+        total,
+        block,
+        _zeros(_spec(lambda x: _query_columns(spline, x), tf, total)),
     )
 
 
@@ -155,15 +168,21 @@ def value(spline, t, block: int = BLOCK):
             out = man.from_columns(_columns_blocked(spline, tf, block))
         else:
             out = _blocked(
-                lambda start, size: man.from_columns(_columns_blocked(
-                    spline, jax.lax.dynamic_slice_in_dim(tf, start, size), block)),
-                total, sup, _zeros(_spec(lambda x: _query_values(spline, x), tf, total)),
+                lambda start, size: man.from_columns(
+                    _columns_blocked(spline, jax.lax.dynamic_slice_in_dim(tf, start, size), block)
+                ),
+                total,
+                sup,
+                _zeros(_spec(lambda x: _query_values(spline, x), tf, total)),
             )
     else:
         out = _blocked(
             lambda start, size: _query_values(
-                spline, jax.lax.dynamic_slice_in_dim(tf, start, size)),
-            total, block, _zeros(_spec(lambda x: _query_values(spline, x), tf, total)),
+                spline, jax.lax.dynamic_slice_in_dim(tf, start, size)
+            ),
+            total,
+            block,
+            _zeros(_spec(lambda x: _query_values(spline, x), tf, total)),
         )
     return jax.tree.map(lambda x: x.reshape(*shape, *x.shape[1:]), out)
 
@@ -242,10 +261,14 @@ def _rows_columns(spline, start, rows, tau):
     pts, ders = _frame_columns(spline)
     col = lambda tree, off: jax.tree.map(lambda c: flat(cut(c, off)), tree)  # noqa: E731
     return segment_columns(
-        spline.manifold, spline.smoothing,
-        col(pts, 0), tuple(col(d, 0) for d in ders),
-        col(pts, 1), tuple(col(d, 1) for d in ders),
-        flat(h), jnp.broadcast_to(tau[None, :], (rows, num)).reshape(-1),
+        spline.manifold,
+        spline.smoothing,
+        col(pts, 0),
+        tuple(col(d, 0) for d in ders),
+        col(pts, 1),
+        tuple(col(d, 1) for d in ders),
+        flat(h),
+        jnp.broadcast_to(tau[None, :], (rows, num)).reshape(-1),
     )
 
 
@@ -264,8 +287,14 @@ def _rows_values(spline, start, rows, tau):
     tt = tau[None, :, None]
     hh = h[:, None, None]
     grid = segment_point(
-        man, phi, row(spline.points, 0), tuple(row(d, 0) for d in spline.derivatives),
-        row(spline.points, 1), tuple(row(d, 1) for d in spline.derivatives), hh, tt,
+        man,
+        phi,
+        row(spline.points, 0),
+        tuple(row(d, 0) for d in spline.derivatives),
+        row(spline.points, 1),
+        tuple(row(d, 1) for d in spline.derivatives),
+        hh,
+        tt,
     )
     return grid.reshape(rows * num, grid.shape[-1])
 
@@ -279,8 +308,7 @@ def _grid_spec(spline, num, endpoint):
     )
 
 
-def sample_value(spline, num_per_segment: int, endpoint: bool = True, block: int = BLOCK,
-                 out=None):
+def sample_value(spline, num_per_segment: int, endpoint: bool = True, block: int = BLOCK, out=None):
     """:func:`sample_uniform` without its own jit (traceable); ``out`` (optional) is the
     buffer written in place (under a jit that donates it)."""
     num = _check_num(num_per_segment)
@@ -292,10 +320,17 @@ def sample_value(spline, num_per_segment: int, endpoint: bool = True, block: int
     total = nseg * num + int(endpoint)
     if rows < nseg:
         # Columns of all blocks into per-column buffers, interleaved once (see :func:`value`).
-        spec = jax.tree.map(lambda s: jax.ShapeDtypeStruct((nseg * num,), s.dtype),
-                            jax.eval_shape(lambda: _rows_columns(spline, 0, 1, tau)))
-        cols = _blocked(lambda start, size: _rows_columns(spline, start, size, tau),
-                        nseg, rows, _zeros(spec), num)
+        spec = jax.tree.map(
+            lambda s: jax.ShapeDtypeStruct((nseg * num,), s.dtype),
+            jax.eval_shape(lambda: _rows_columns(spline, 0, 1, tau)),
+        )
+        cols = _blocked(
+            lambda start, size: _rows_columns(spline, start, size, tau),
+            nseg,
+            rows,
+            _zeros(spec),
+            num,
+        )
         grid = man.from_columns(cols)
     else:
         grid = _rows_values(spline, 0, nseg, tau)

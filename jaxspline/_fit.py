@@ -108,11 +108,31 @@ def _rho(kind, sq, delta):
     return delta**2 * jnp.log1p(sq / delta**2)
 
 
-@functools.partial(jit, compiler_options=LOOP_COMPILER_OPTIONS,
-                   static_argnames=("m", "manifold", "robust", "steps", "smooth", "periodic",
-                                    "auto_delta"))
-def _run(points0, derivs0, knots, seg, tau, ys, w, lam, delta, rtol, *, m, manifold, robust,
-         steps, smooth=True, periodic=False, auto_delta=False):
+@functools.partial(
+    jit,
+    compiler_options=LOOP_COMPILER_OPTIONS,
+    static_argnames=("m", "manifold", "robust", "steps", "smooth", "periodic", "auto_delta"),
+)
+def _run(
+    points0,
+    derivs0,
+    knots,
+    seg,
+    tau,
+    ys,
+    w,
+    lam,
+    delta,
+    rtol,
+    *,
+    m,
+    manifold,
+    robust,
+    steps,
+    smooth=True,
+    periodic=False,
+    auto_delta=False,
+):
     man = manifold
     h = knots[1:] - knots[:-1]
     # Preconditioning: the derivative of order q is optimised as D_q Δ^q (Δ the mean knot
@@ -123,8 +143,12 @@ def _run(points0, derivs0, knots, seg, tau, ys, w, lam, delta, rtol, *, m, manif
     def build(params):
         deltas, scaled = params
         pts = jax.vmap(lambda p, d: man.exp(p, _tangent(man, p, d)))(points0, deltas)
-        derivs = tuple(jax.vmap(lambda p, d, q=q: _tangent(man, p, jax.tree.map(
-            lambda x: x / spacing**q, d)))(pts, d) for q, d in enumerate(scaled, start=1))
+        derivs = tuple(
+            jax.vmap(lambda p, d, q=q: _tangent(man, p, jax.tree.map(lambda x: x / spacing**q, d)))(
+                pts, d
+            )
+            for q, d in enumerate(scaled, start=1)
+        )
         if periodic:  # the parameters are the distinct knots; the last is the first again
             again = lambda tree: jax.tree.map(lambda a: jnp.concatenate([a, a[:1]]), tree)  # noqa: E731
             pts, derivs = again(pts), tuple(again(d) for d in derivs)
@@ -132,9 +156,9 @@ def _run(points0, derivs0, knots, seg, tau, ys, w, lam, delta, rtol, *, m, manif
 
     def residual_sq(s):
         p0, d0, p1, d1 = s._frames(seg)
-        vals = jax.vmap(lambda a, b, c, d, hh, x: segment_point(man, s.smoothing, a, b, c, d,
-                                                                hh, x))(
-            p0, d0, p1, d1, h[seg], tau)
+        vals = jax.vmap(
+            lambda a, b, c, d, hh, x: segment_point(man, s.smoothing, a, b, c, d, hh, x)
+        )(p0, d0, p1, d1, h[seg], tau)
         res = jax.vmap(man.log)(vals, ys)
         return jax.vmap(lambda p, r: _channels(man, p, r))(vals, res)  # (N, C)
 
@@ -147,21 +171,47 @@ def _run(points0, derivs0, knots, seg, tau, ys, w, lam, delta, rtol, *, m, manif
         return data + lam * energy(s, 2) / (knots[-1] - knots[0])
 
     p0_tangent = jax.vmap(lambda p: jax.tree.map(jnp.zeros_like, man.log(p, p)))(points0)
-    params0 = (p0_tangent, tuple(jax.tree.map(lambda x, q=q: x * spacing**q, d)
-                                 for q, d in enumerate(derivs0, start=1)))
+    params0 = (
+        p0_tangent,
+        tuple(
+            jax.tree.map(lambda x, q=q: x * spacing**q, d) for q, d in enumerate(derivs0, start=1)
+        ),
+    )
     if auto_delta:  # δ from the starting residuals: 1.345 × the MAD-consistent scale
         start = jnp.sqrt(jnp.sum(residual_sq(build(params0)), axis=1))
         delta = jnp.maximum(1.345 * 1.4826 * jnp.median(start), jnp.finfo(start.dtype).tiny)
-    c = _lbfgs_loop(loss, params0, steps, rtol, jnp.zeros((), knots.dtype),
-                    jnp.asarray(np.sqrt(np.finfo(np.float64).eps), knots.dtype), None, _LBFGS())
+    c = _lbfgs_loop(
+        loss,
+        params0,
+        steps,
+        rtol,
+        jnp.zeros((), knots.dtype),
+        jnp.asarray(np.sqrt(np.finfo(np.float64).eps), knots.dtype),
+        None,
+        _LBFGS(),
+    )
     s0, s1 = build(params0), build(c["x"])
     return s1, c["loss"], c["converged"], c["k"], residual_sq(s0), residual_sq(s1)
 
 
-def fit(times, samples, knot_times=None, *, knot_spacing=None, manifold=None, k: int = 1,
-        m: int | None = None, weights=None, smoothness: float | None = None,
-        robust: str | None = None, robust_scale: float | None = None, steps: int = 500,
-        rtol: float = 1e-10, periodic: bool = False, info: bool = False):
+def fit(
+    times,
+    samples,
+    knot_times=None,
+    *,
+    knot_spacing=None,
+    manifold=None,
+    k: int = 1,
+    m: int | None = None,
+    weights=None,
+    smoothness: float | None = None,
+    robust: str | None = None,
+    robust_scale: float | None = None,
+    steps: int = 500,
+    rtol: float = 1e-10,
+    periodic: bool = False,
+    info: bool = False,
+):
     """The spline of the module docstring fitted to ``samples``; ``(spline, FitInfo)`` with
     ``info=True``.
 
@@ -202,8 +252,9 @@ def fit(times, samples, knot_times=None, *, knot_spacing=None, manifold=None, k:
         manifold = Euclidean(jax.tree.leaves(ys)[0].shape[-1])
     m = max(2, k) if m is None else m
     if k > manifold.max_order:
-        raise ValueError(f"fit: {manifold} takes frames up to order {manifold.max_order}; "
-                         f"got k={k}")
+        raise ValueError(
+            f"fit: {manifold} takes frames up to order {manifold.max_order}; got k={k}"
+        )
     seg = np.clip(np.searchsorted(knots, t, side="right") - 1, 0, knots.size - 2)
     tau = (t - knots[seg]) / (knots[seg + 1] - knots[seg])
     nearest = np.clip(np.searchsorted(t, knots), 0, t.size - 1)
@@ -215,22 +266,45 @@ def fit(times, samples, knot_times=None, *, knot_spacing=None, manifold=None, k:
         if knots.size < 4:
             raise ValueError("fit: a closed spline needs at least 4 knots")
         points0 = jax.tree.map(lambda a: a.at[-1].set(a[0]), points0)
-    derivs0 = tuple(estimate_derivatives(kj, points0, manifold, order=k, periodic=periodic)) \
-        if k else ()
+    derivs0 = (
+        tuple(estimate_derivatives(kj, points0, manifold, order=k, periodic=periodic)) if k else ()
+    )
     if periodic:  # the distinct knots only
         points0 = jax.tree.map(lambda a: a[:-1], points0)
         derivs0 = tuple(jax.tree.map(lambda a: a[:-1], d) for d in derivs0)
     w = jnp.ones(t.size, dtype) if weights is None else jnp.asarray(weights, dtype)
     lam = DEFAULT_SMOOTHNESS if smoothness is None else float(smoothness)
     delta = 1.0 if robust_scale is None else float(robust_scale)
-    args = (points0, derivs0, kj, jnp.asarray(seg), jnp.asarray(tau, dtype), ys, w,
-            jnp.asarray(lam, dtype))
+    args = (
+        points0,
+        derivs0,
+        kj,
+        jnp.asarray(seg),
+        jnp.asarray(tau, dtype),
+        ys,
+        w,
+        jnp.asarray(lam, dtype),
+    )
     s, loss, converged, k_steps, sq0, sq1 = _run(
-        *args, jnp.asarray(delta, dtype), jnp.asarray(rtol, dtype), m=m, manifold=manifold,
-        robust=robust, steps=int(steps), smooth=lam != 0, periodic=periodic,
-        auto_delta=robust is not None and robust_scale is None)
+        *args,
+        jnp.asarray(delta, dtype),
+        jnp.asarray(rtol, dtype),
+        m=m,
+        manifold=manifold,
+        robust=robust,
+        steps=int(steps),
+        smooth=lam != 0,
+        periodic=periodic,
+        auto_delta=robust is not None and robust_scale is None,
+    )
     if not info:
         return s
     rms = lambda sq: tuple(float(x) for x in np.sqrt(np.mean(np.asarray(sq), axis=0)))  # noqa: E731
-    return s, FitInfo(rms_before=rms(sq0), rms_after=rms(sq1), loss=np.asarray(loss),
-                      converged=bool(converged), num_steps=int(k_steps), smoothness=lam)
+    return s, FitInfo(
+        rms_before=rms(sq0),
+        rms_after=rms(sq1),
+        loss=np.asarray(loss),
+        converged=bool(converged),
+        num_steps=int(k_steps),
+        smoothness=lam,
+    )

@@ -679,7 +679,11 @@ def _read_npz(path, manifold_override, require_velocities=True):
 
 
 def read_frames(
-    path, *, manifold: str | None = None, tol: float = DEFAULT_TOL, require_velocities: bool = True,
+    path,
+    *,
+    manifold: str | None = None,
+    tol: float = DEFAULT_TOL,
+    require_velocities: bool = True,
     format: str | None = None,
 ) -> Frames:
     """Read and check the frames in ``path`` (JSON, CSV or NPZ, by extension).
@@ -811,7 +815,14 @@ def _fmt(x: float) -> str:
 
 
 def write_frames(
-    path, manifold: Manifold, times, points, derivatives=(), *, m=None, comment: str | None = None,
+    path,
+    manifold: Manifold,
+    times,
+    points,
+    derivatives=(),
+    *,
+    m=None,
+    comment: str | None = None,
     format: str | None = None,
 ) -> None:
     """Write frames (or samples) in the schema of ``path``'s extension, atomically.

@@ -63,8 +63,13 @@ from ._numerics import taylor_mode
 from ._series import taylor as _stacked_taylor
 from ._two_step import segment_point
 
-__all__ = ["segment_jet", "covariant_derivatives", "velocity_derivatives", "arithmetic",
-           "STACKED_MAX_POINTS"]
+__all__ = [
+    "segment_jet",
+    "covariant_derivatives",
+    "velocity_derivatives",
+    "arithmetic",
+    "STACKED_MAX_POINTS",
+]
 
 #: Programs evaluating at most this many points take the stacked arithmetic (module
 #: docstring). At 512 points (32 segments × 16 quadrature nodes) a gradient of the covariant
@@ -104,8 +109,9 @@ def _tree_jet(fun, primals: tuple, series: tuple, arithmetic: str = "jet"):
             def path(x0, terms):
                 out = x0
                 for j, xj in enumerate(terms, start=1):
-                    out = jax.tree.map(lambda a, b, j=j: a + b * (u**j / math.factorial(j)),
-                                       out, xj)
+                    out = jax.tree.map(
+                        lambda a, b, j=j: a + b * (u**j / math.factorial(j)), out, xj
+                    )
                 return out
 
             return fun(*(path(x0, terms) for x0, terms in zip(primals, series, strict=True)))
@@ -127,8 +133,10 @@ def _tree_jet(fun, primals: tuple, series: tuple, arithmetic: str = "jet"):
     with taylor_mode():
         out, out_series = run(flat_fun, tuple(leaves), tuple(leaf_series))
     t = out_tree[0]
-    return (jax.tree.unflatten(t, out),
-            [jax.tree.unflatten(t, [s[j] for s in out_series]) for j in range(order)])
+    return (
+        jax.tree.unflatten(t, out),
+        [jax.tree.unflatten(t, [s[j] for s in out_series]) for j in range(order)],
+    )
 
 
 def _nested_jet(fun, x, order: int):
@@ -154,8 +162,7 @@ def _arithmetic_of(manifold, arithmetic):
     return arithmetic if manifold.taylor_mode else "nested"
 
 
-def segment_jet(manifold, phi, p0, d0, p1, d1, h, tau, order: int,
-                arithmetic: str = "jet") -> list:
+def segment_jet(manifold, phi, p0, d0, p1, d1, h, tau, order: int, arithmetic: str = "jet") -> list:
     """[s, ds/dt, ..., d^K s/dt^K] at one query of one segment (K = ``order``, static).
 
     Args: as :func:`~jaxspline._two_step.segment_point` (single points, scalar ``h`` and
@@ -174,8 +181,9 @@ def segment_jet(manifold, phi, p0, d0, p1, d1, h, tau, order: int,
     else:
         primal, series = _nested_jet(point, tau, order)
     inv_h = 1.0 / h
-    scaled = [jax.tree.map(lambda x, j=j: x * inv_h**j, term)
-              for j, term in enumerate(series, start=1)]
+    scaled = [
+        jax.tree.map(lambda x, j=j: x * inv_h**j, term) for j, term in enumerate(series, start=1)
+    ]
     return [primal, *scaled]
 
 
@@ -197,8 +205,9 @@ def covariant_derivatives(manifold, jet: list, order: int, arithmetic: str = "je
 
     for _ in range(3, order + 1):
         n = len(a_series)  # A_j is known to order n = J − j; dA_j/dt needs one order of it
-        _, g_series = _tree_jet(field, (s, a), (s_series[:n], a_series),
-                                _arithmetic_of(manifold, arithmetic))
+        _, g_series = _tree_jet(
+            field, (s, a), (s_series[:n], a_series), _arithmetic_of(manifold, arithmetic)
+        )
         a, a_series = g_series[0], g_series[1:]
         out.append(manifold.project(s, a))
     return out
@@ -214,7 +223,10 @@ def velocity_derivatives(manifold, jet: list, order: int, arithmetic: str = "jet
     s, s_series = jet[0], list(jet[1:])
     if order == 0:
         return [manifold.project(s, s_series[0])]
-    xi, xi_series = _tree_jet(manifold.project, (s, s_series[0]),
-                              (s_series[:order], s_series[1:order + 1]),
-                              _arithmetic_of(manifold, arithmetic))
+    xi, xi_series = _tree_jet(
+        manifold.project,
+        (s, s_series[0]),
+        (s_series[:order], s_series[1 : order + 1]),
+        _arithmetic_of(manifold, arithmetic),
+    )
     return [xi, *xi_series]

@@ -117,10 +117,22 @@ def _pio2_float32():
 
 
 _PIO2_F32 = _pio2_float32()
-_SIN = (-1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04,
-        2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10)
-_COS = (4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05,
-        -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11)
+_SIN = (
+    -1.66666666666666324348e-01,
+    8.33333333332248946124e-03,
+    -1.98412698298579493134e-04,
+    2.75573137070700676789e-06,
+    -2.50507602534068634195e-08,
+    1.58969099521155010221e-10,
+)
+_COS = (
+    4.16666666666666019037e-02,
+    -1.38888888888741095749e-03,
+    2.48015872894767294178e-05,
+    -2.75573143513906633035e-07,
+    2.08757232129817482790e-09,
+    -1.13596475577881948265e-11,
+)
 
 
 def _divide_by_one(x, *values):
@@ -157,12 +169,19 @@ def _sincos_poly_jvp(primals, tangents):
 # fdlibm's atan on [0, 1]: t < 7/16 directly; 7/16 <= t < 11/16 through atan(1/2) +
 # atan((2t − 1)/(2 + t)); 11/16 <= t through π/4 + atan((t − 1)/(t + 1)); then the odd
 # polynomial of degree 21 on the reduced argument (|u| <= 7/16).
-_ATAN_POLY = (3.33333333333329318027e-01, -1.99999999998764832476e-01,
-              1.42857142725034663711e-01, -1.11111104054623557880e-01,
-              9.09088713343650656196e-02, -7.69187620504482999495e-02,
-              6.66107313738753120669e-02, -5.83357013379057348645e-02,
-              4.97687799461593236017e-02, -3.65315727442169155270e-02,
-              1.62858201153657823623e-02)
+_ATAN_POLY = (
+    3.33333333333329318027e-01,
+    -1.99999999998764832476e-01,
+    1.42857142725034663711e-01,
+    -1.11111104054623557880e-01,
+    9.09088713343650656196e-02,
+    -7.69187620504482999495e-02,
+    6.66107313738753120669e-02,
+    -5.83357013379057348645e-02,
+    4.97687799461593236017e-02,
+    -3.65315727442169155270e-02,
+    1.62858201153657823623e-02,
+)
 _ATAN_HALF = (4.63647609000806093515e-01, 2.26987774529616870924e-17)  # atan(1/2), hi + lo
 _ATAN_ONE = (7.85398163397448278999e-01, 3.06161699786838301793e-17)  # π/4, hi + lo
 
@@ -175,8 +194,10 @@ def _split_float32(hi_lo):
     return hi, float(np.float32((hi_lo[0] - hi) + hi_lo[1]))
 
 
-_ATAN_CONSTANTS = {jnp.dtype(jnp.float64): (_ATAN_HALF, _ATAN_ONE),
-                   jnp.dtype(jnp.float32): (_split_float32(_ATAN_HALF), _split_float32(_ATAN_ONE))}
+_ATAN_CONSTANTS = {
+    jnp.dtype(jnp.float64): (_ATAN_HALF, _ATAN_ONE),
+    jnp.dtype(jnp.float32): (_split_float32(_ATAN_HALF), _split_float32(_ATAN_ONE)),
+}
 
 
 @jax.custom_jvp
@@ -246,8 +267,10 @@ def cos_sinc_sqrt(x2):
     small = x2 < eps_sq(x2, "cancel")
     root = jnp.sqrt(jnp.where(small, 1.0, x2))
     sin, cos = sincos(root)
-    return (jnp.where(small, _series(small, x2, _COS_SERIES), cos),
-            jnp.where(small, _series(small, x2, _SINC_SERIES), sin / root))
+    return (
+        jnp.where(small, _series(small, x2, _COS_SERIES), cos),
+        jnp.where(small, _series(small, x2, _SINC_SERIES), sin / root),
+    )
 
 
 def sinc_sqrt(x2):
@@ -291,7 +314,7 @@ def first_largest(values: tuple) -> tuple:
     masks = []
     taken = None
     for i, v in enumerate(values):
-        mask = functools.reduce(jnp.logical_and, [v >= w for w in values[i + 1:]], True)
+        mask = functools.reduce(jnp.logical_and, [v >= w for w in values[i + 1 :]], True)
         mask = mask if taken is None else ~taken & mask
         masks.append(mask)
         taken = mask if taken is None else taken | mask
@@ -308,10 +331,20 @@ def antipode_tol(x) -> float:
 # --- Lie-group coefficients (Rodrigues, the SE(3) V matrix and its inverse), as functions of θ²
 _VERSINE_SERIES = (1.0 / 2, -1.0 / 24, 1.0 / 720, -1.0 / 40320, 1.0 / 3628800, -1.0 / 479001600)
 _X_MINUS_SIN_SERIES = (
-    1.0 / 6, -1.0 / 120, 1.0 / 5040, -1.0 / 362880, 1.0 / 39916800, -1.0 / 6227020800
+    1.0 / 6,
+    -1.0 / 120,
+    1.0 / 5040,
+    -1.0 / 362880,
+    1.0 / 39916800,
+    -1.0 / 6227020800,
 )
 _HALF_COT_SERIES = (
-    1.0 / 12, 1.0 / 720, 1.0 / 30240, 1.0 / 1209600, 1.0 / 47900160, 691.0 / 1307674368000
+    1.0 / 12,
+    1.0 / 720,
+    1.0 / 30240,
+    1.0 / 1209600,
+    1.0 / 47900160,
+    691.0 / 1307674368000,
 )
 
 
@@ -371,5 +404,6 @@ def atan2_sqrt_ratio(y2, x):
     swap = x_gen < root
     at = _atan_sorted(jnp.where(swap, x_gen, root), jnp.where(swap, root, x_gen))
     general = jnp.where(swap, 0.5 * jnp.pi - at, at) / root
-    return jnp.where(tiny, _series(tiny, u, _ATAN_SERIES) / x_safe,
-                     jnp.where(degenerate, 0.0, general))
+    return jnp.where(
+        tiny, _series(tiny, u, _ATAN_SERIES) / x_safe, jnp.where(degenerate, 0.0, general)
+    )

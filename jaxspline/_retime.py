@@ -106,17 +106,16 @@ def _point_norms(man, jet):
         s, s1, s2 = jet
         r = s[:3, :3]
         w, a = _skew_vee3(s1[:3, :3] @ r.T), _skew_vee3(s2[:3, :3] @ r.T)
-        return (jnp.stack([_norm(w), _norm(s1[:3, 3])]),
-                jnp.stack([_norm(a), _norm(s2[:3, 3])]))
+        return (jnp.stack([_norm(w), _norm(s1[:3, 3])]), jnp.stack([_norm(a), _norm(s2[:3, 3])]))
     v1, v2 = covariant_derivatives(man, jet, 2)
     if isinstance(man, Product):
-        sp = [_safe_sqrt(f.inner(p, a, a)) for f, p, a in zip(man.factors, jet[0], v1,
-                                                               strict=True)]
-        ac = [_safe_sqrt(f.inner(p, a, a)) for f, p, a in zip(man.factors, jet[0], v2,
-                                                               strict=True)]
+        sp = [_safe_sqrt(f.inner(p, a, a)) for f, p, a in zip(man.factors, jet[0], v1, strict=True)]
+        ac = [_safe_sqrt(f.inner(p, a, a)) for f, p, a in zip(man.factors, jet[0], v2, strict=True)]
         return jnp.stack(sp), jnp.stack(ac)
-    return (jnp.stack([_safe_sqrt(man.inner(jet[0], v1, v1))]),
-            jnp.stack([_safe_sqrt(man.inner(jet[0], v2, v2))]))
+    return (
+        jnp.stack([_safe_sqrt(man.inner(jet[0], v1, v1))]),
+        jnp.stack([_safe_sqrt(man.inner(jet[0], v2, v2))]),
+    )
 
 
 @jit
@@ -143,8 +142,9 @@ def _limits(value, channels, what):
         return np.full(c, np.inf)
     if isinstance(value, (tuple, list)):
         if len(value) != c:
-            raise ValueError(f"retime: `{what}` needs one limit per channel {channels}; got "
-                             f"{len(value)}")
+            raise ValueError(
+                f"retime: `{what}` needs one limit per channel {channels}; got {len(value)}"
+            )
         out = np.array([np.inf if v is None else float(v) for v in value])
     else:
         out = np.full(c, float(value))
@@ -199,8 +199,15 @@ def _duration(spline):
     return float(t[-1] - t[0])
 
 
-def retime(spline, max_speed=None, max_acceleration=None, *, samples: int = DEFAULT_SAMPLES,
-           iterations: int = 8, info: bool = False):
+def retime(
+    spline,
+    max_speed=None,
+    max_acceleration=None,
+    *,
+    samples: int = DEFAULT_SAMPLES,
+    iterations: int = 8,
+    info: bool = False,
+):
     """The spline retimed to the limits (module docstring), or ``(spline, RetimeInfo)`` with
     ``info=True``.
 
@@ -226,8 +233,10 @@ def retime(spline, max_speed=None, max_acceleration=None, *, samples: int = DEFA
     r, _, _ = _ratios(spline, samples, vmax, amax)
     c = float(np.max(r))
     if not np.isfinite(c) or c <= 0:
-        raise ValueError("retime: the spline does not move (zero speed and acceleration "
-                         "everywhere), so no time is shortest")
+        raise ValueError(
+            "retime: the spline does not move (zero speed and acceleration "
+            "everywhere), so no time is shortest"
+        )
     best = _uniform(spline, c)
     uniform_time = _duration(best)
     current = best
@@ -258,11 +267,18 @@ def retime(spline, max_speed=None, max_acceleration=None, *, samples: int = DEFA
         return best
     peak_speed = tuple(float(x) for x in sp.max(axis=0))
     peak_acc = tuple(float(x) for x in ac.max(axis=0))
-    ok = bool(np.all(np.array(peak_speed) <= vmax * (1 + 1e-9))
-              and np.all(np.array(peak_acc) <= amax * (1 + 1e-9)))
+    ok = bool(
+        np.all(np.array(peak_speed) <= vmax * (1 + 1e-9))
+        and np.all(np.array(peak_acc) <= amax * (1 + 1e-9))
+    )
     return best, RetimeInfo(
-        total_time=_duration(best), uniform_total_time=uniform_time,
-        input_total_time=_duration(spline), channels=channels, peak_speed=peak_speed,
-        peak_acceleration=peak_acc, max_speed=tuple(float(x) for x in vmax),
-        max_acceleration=tuple(float(x) for x in amax), within_limits=ok)
-
+        total_time=_duration(best),
+        uniform_total_time=uniform_time,
+        input_total_time=_duration(spline),
+        channels=channels,
+        peak_speed=peak_speed,
+        peak_acceleration=peak_acc,
+        max_speed=tuple(float(x) for x in vmax),
+        max_acceleration=tuple(float(x) for x in amax),
+        within_limits=ok,
+    )

@@ -152,8 +152,9 @@ def _univariate(name, x: _Series, order):
         e, ln2 = jnp.exp2(x0), math.log(2.0)
         return _compose(x, [e * (ln2**n / fact[n]) for n in range(order + 1)])
     if name == "log":
-        logs = _compose_relative(x, jnp.ones_like(x0),
-                                 [0.0] + [(-1.0) ** (n + 1) / n for n in range(1, order + 1)])
+        logs = _compose_relative(
+            x, jnp.ones_like(x0), [0.0] + [(-1.0) ** (n + 1) / n for n in range(1, order + 1)]
+        )
         return logs + jnp.log(x0)[..., None] * _e0(order, x0.dtype)
     if name == "sqrt":
         return _compose_relative(x, jnp.sqrt(x0), _binomials(0.5, order))
@@ -214,23 +215,78 @@ def _integer_pow(x: _Series, y: int):
 
 # Primitives linear in their floating operands jointly (each order maps the same way).
 _LINEAR = {
-    "add", "sub", "neg", "add_any", "broadcast_in_dim", "reshape", "squeeze", "expand_dims",
-    "transpose", "slice", "rev", "reduce_sum", "concatenate", "pad", "select_n", "copy",
-    "copy_p", "convert_element_type", "dynamic_slice", "dynamic_update_slice", "gather",
-    "scatter", "scatter-add", "scatter_add", "cumsum", "stack", "reduce_precision", "split",
+    "add",
+    "sub",
+    "neg",
+    "add_any",
+    "broadcast_in_dim",
+    "reshape",
+    "squeeze",
+    "expand_dims",
+    "transpose",
+    "slice",
+    "rev",
+    "reduce_sum",
+    "concatenate",
+    "pad",
+    "select_n",
+    "copy",
+    "copy_p",
+    "convert_element_type",
+    "dynamic_slice",
+    "dynamic_update_slice",
+    "gather",
+    "scatter",
+    "scatter-add",
+    "scatter_add",
+    "cumsum",
+    "stack",
+    "reduce_precision",
+    "split",
 }
 # Primitives whose value is piecewise constant (or not floating): evaluated on order 0 only.
 _PIECEWISE_CONSTANT = {
-    "eq", "ne", "lt", "le", "gt", "ge", "and", "or", "not", "xor", "is_finite", "sign",
-    "floor", "ceil", "round", "iota", "stop_gradient", "reduce_and", "reduce_or", "argmax",
-    "argmin", "shift_left", "shift_right_logical", "shift_right_arithmetic", "population_count",
-    "nextafter", "lt_to",
+    "eq",
+    "ne",
+    "lt",
+    "le",
+    "gt",
+    "ge",
+    "and",
+    "or",
+    "not",
+    "xor",
+    "is_finite",
+    "sign",
+    "floor",
+    "ceil",
+    "round",
+    "iota",
+    "stop_gradient",
+    "reduce_and",
+    "reduce_or",
+    "argmax",
+    "argmin",
+    "shift_left",
+    "shift_right_logical",
+    "shift_right_arithmetic",
+    "population_count",
+    "nextafter",
+    "lt_to",
 }
 _UNIVARIATE = {"sin", "cos", "exp", "exp2", "log", "sqrt", "rsqrt"}
-_ELEMENTWISE = {"mul", "div", "max", "min", "atan2", "clamp", "abs", "add", "sub", "add_any",
-                "rem"}
-_CALLS = {"pjit", "jit", "closed_call", "core_call", "custom_jvp_call", "custom_vjp_call",
-          "remat", "checkpoint", "custom_vjp_call_jaxpr"}
+_ELEMENTWISE = {"mul", "div", "max", "min", "atan2", "clamp", "abs", "add", "sub", "add_any", "rem"}
+_CALLS = {
+    "pjit",
+    "jit",
+    "closed_call",
+    "core_call",
+    "custom_jvp_call",
+    "custom_vjp_call",
+    "remat",
+    "checkpoint",
+    "custom_vjp_call_jaxpr",
+}
 
 
 def _inner_jaxpr(eqn):
@@ -253,9 +309,13 @@ def _fit(a, shape):
     if isinstance(a, _Series):
         c = a.coeffs
         if c.shape[:-1] != shape:
-            c = jnp.broadcast_to(c, shape + c.shape[-1:]) if c.ndim - 1 == len(shape) else \
-                jnp.broadcast_to(c.reshape((1,) * (len(shape) - c.ndim + 1) + c.shape),
-                                 shape + c.shape[-1:])
+            c = (
+                jnp.broadcast_to(c, shape + c.shape[-1:])
+                if c.ndim - 1 == len(shape)
+                else jnp.broadcast_to(
+                    c.reshape((1,) * (len(shape) - c.ndim + 1) + c.shape), shape + c.shape[-1:]
+                )
+            )
         return _Series(c)
     a = jnp.asarray(a)
     return a if a.shape == shape else jnp.broadcast_to(a, shape)
@@ -290,8 +350,9 @@ def _linear(eqn, args, order):
         n = c.ndim - 1
         if name == "broadcast_in_dim" and params.get("sharding") is None:
             shape = tuple(params["shape"])
-            return lax.broadcast_in_dim(c, shape + (k1,),
-                                        tuple(params["broadcast_dimensions"]) + (len(shape),))
+            return lax.broadcast_in_dim(
+                c, shape + (k1,), tuple(params["broadcast_dimensions"]) + (len(shape),)
+            )
         if name == "reshape" and params.get("dimensions") is None:
             return c.reshape(tuple(params["new_sizes"]) + (k1,))
         if name == "squeeze":
@@ -302,17 +363,19 @@ def _linear(eqn, args, order):
             return jnp.sum(c, axis=tuple(params["axes"]))
         if name == "slice":
             strides = params["strides"]
-            return lax.slice(c, tuple(params["start_indices"]) + (0,),
-                             tuple(params["limit_indices"]) + (k1,),
-                             None if strides is None else tuple(strides) + (1,))
+            return lax.slice(
+                c,
+                tuple(params["start_indices"]) + (0,),
+                tuple(params["limit_indices"]) + (k1,),
+                None if strides is None else tuple(strides) + (1,),
+            )
     # The rest: floating operands (values) become stacks; the others (indices) stay.
     vals, axes = [], []
     for a in args:
         series = isinstance(a, _Series) or _is_float(a)
         vals.append(_promote(a, order) if series else a)
         axes.append(-1 if series else None)
-    return jax.vmap(lambda *xs: prim.bind(*xs, **params), in_axes=tuple(axes),
-                    out_axes=-1)(*vals)
+    return jax.vmap(lambda *xs: prim.bind(*xs, **params), in_axes=tuple(axes), out_axes=-1)(*vals)
 
 
 def _apply(eqn, args, order):
@@ -325,8 +388,8 @@ def _apply(eqn, args, order):
         out = _eval(inner, list(consts), list(args[-n_in:]) if n_in else [], order)
         return out if prim.multiple_results else out[0]
     if name in _PIECEWISE_CONSTANT or (
-            name == "convert_element_type"
-            and not jnp.issubdtype(params["new_dtype"], jnp.inexact)):
+        name == "convert_element_type" and not jnp.issubdtype(params["new_dtype"], jnp.inexact)
+    ):
         primals = [a.coeffs[..., 0] if isinstance(a, _Series) else a for a in args]
         return prim.bind(*primals, **params)
     if name in _ELEMENTWISE:
@@ -429,8 +492,9 @@ def taylor(fun, primals: tuple, series: tuple):
     closed = jax.make_jaxpr(fun)(*primals)
     args = []
     for x, s in zip(primals, series, strict=True):
-        terms = [x] + [jnp.asarray(t, x.dtype) / math.factorial(n)
-                       for n, t in enumerate(s, start=1)]
+        terms = [x] + [
+            jnp.asarray(t, x.dtype) / math.factorial(n) for n, t in enumerate(s, start=1)
+        ]
         args.append(_Series(jnp.stack(terms, axis=-1)))
     outs = _eval(closed.jaxpr, closed.consts, args, order)
     values, derivs = [], []

@@ -61,8 +61,10 @@ def polyval_derivative(coefficients, tau, order: int = 0):
     """
     N = coefficients.shape[0]
     if order >= N:
-        return jnp.zeros(jnp.broadcast_shapes(jnp.shape(tau), coefficients.shape[1:]),
-                         dtype=jnp.result_type(coefficients, tau))
+        return jnp.zeros(
+            jnp.broadcast_shapes(jnp.shape(tau), coefficients.shape[1:]),
+            dtype=jnp.result_type(coefficients, tau),
+        )
     mult = np.array([_falling(n, order) for n in range(order, N)], dtype=np.float64)
     c = coefficients[order:] * mult.reshape((-1,) + (1,) * (coefficients.ndim - 1)).astype(
         coefficients.dtype

@@ -131,8 +131,12 @@ class Spline:
         knot t_i belongs to segment i (τ = 0); t = t_{n−1} belongs to the last segment (τ = 1).
         """
         # i = clip(searchsorted(times, t, "right") − 1, 0, n − 2), O(1) per query (_knots.py).
-        return locate(self.times, jnp.asarray(t, dtype=self.dtype), self.extrapolate == "clamp",
-                      self.extrapolate == "periodic")
+        return locate(
+            self.times,
+            jnp.asarray(t, dtype=self.dtype),
+            self.extrapolate == "clamp",
+            self.extrapolate == "periodic",
+        )
 
     @property
     def _engine_derivatives(self) -> tuple:
@@ -411,16 +415,17 @@ def as_arrays(name, data, manifold=None):
     R^d. The dtype is kept here; :func:`interpolate` states the dtype rule."""
     if isinstance(manifold, Product):
         if isinstance(data, tuple | list) and len(data) == len(manifold.factors):
-            return tuple(as_arrays(name, x, f)
-                         for x, f in zip(data, manifold.factors, strict=True))
+            return tuple(as_arrays(name, x, f) for x, f in zip(data, manifold.factors, strict=True))
         return data  # _check_shape names the expected parts
     if isinstance(data, jax.Array):
         return data
     try:
         return jnp.asarray(data)
     except (TypeError, ValueError) as err:
-        raise ValueError(f"`{name}` must be an array (or an array-like such as a list of "
-                         f"lists of numbers); got {type(data).__name__}: {err}") from None
+        raise ValueError(
+            f"`{name}` must be an array (or an array-like such as a list of "
+            f"lists of numbers); got {type(data).__name__}: {err}"
+        ) from None
 
 
 def _check_shape(name, tree, n, shape_tree):
@@ -499,8 +504,9 @@ def interpolate(
         raise ValueError(f"`extrapolate` must be one of {_EXTRAPOLATE}; got {extrapolate!r}")
     if periodic:
         if extrapolate not in ("extend", "periodic"):
-            raise ValueError(f"`periodic=True` wraps queries; it excludes "
-                             f"extrapolate={extrapolate!r}")
+            raise ValueError(
+                f"`periodic=True` wraps queries; it excludes extrapolate={extrapolate!r}"
+            )
         extrapolate = "periodic"
     times = as_arrays("times", times)
     if times.ndim != 1:
@@ -509,8 +515,9 @@ def interpolate(
     if n < 2:
         raise ValueError(f"`times` must hold at least 2 knots; got {n}")
     points = as_arrays("points", points, manifold)
-    derivatives = tuple(as_arrays(_derivative_name(j), d, manifold)
-                        for j, d in enumerate(derivatives, start=1))
+    derivatives = tuple(
+        as_arrays(_derivative_name(j), d, manifold) for j, d in enumerate(derivatives, start=1)
+    )
     if manifold is None:
         first = jax.tree.leaves(points)[0]
         if jnp.ndim(first) != 2:
@@ -572,12 +579,16 @@ def _close(manifold, points, derivatives):
     last = jax.tree.map(lambda a: a[-1], points)
     if _is_concrete(points):
         rep = manifold.nearest_representative(last, first)
-        gap = max(float(jnp.max(jnp.abs(a - b))) for a, b in
-                  zip(jax.tree.leaves(rep), jax.tree.leaves(first), strict=True))
+        gap = max(
+            float(jnp.max(jnp.abs(a - b)))
+            for a, b in zip(jax.tree.leaves(rep), jax.tree.leaves(first), strict=True)
+        )
         tol = max(ROUNDED_TOL, default_atol(points))
         if not gap <= tol:
-            raise ValueError(f"`periodic=True`: the last point must equal the first (they "
-                             f"differ by {gap:.3g} > {tol:g})")
+            raise ValueError(
+                f"`periodic=True`: the last point must equal the first (they "
+                f"differ by {gap:.3g} > {tol:g})"
+            )
 
     def copy_first(tree):
         return jax.tree.map(lambda a: a.at[-1].set(a[0]), tree)
@@ -605,7 +616,8 @@ def _round_onto(manifold, points, derivatives):
 
     def select(new, old):
         return jax.tree.map(
-            lambda a, b: jnp.where(keep.reshape((-1,) + (1,) * (a.ndim - 1)), a, b), new, old)
+            lambda a, b: jnp.where(keep.reshape((-1,) + (1,) * (a.ndim - 1)), a, b), new, old
+        )
 
     points = select(jax.vmap(manifold.project_point)(points), points)
     if derivatives:
@@ -648,7 +660,8 @@ def _value_messages(spline) -> list[str]:
     messages.append(
         f"`points` must lie on {spline.manifold!r} (knot {{i}}); points within {ROUNDED_TOL:g} "
         "of it (rounded data) are projected onto it, farther ones are errors: normalise "
-        "quaternions or orthogonalise rotation matrices first (manifold.project_point)")
+        "quaternions or orthogonalise rotation matrices first (manifold.project_point)"
+    )
     if spline.derivatives:
         messages.append("`velocities` must be tangent at their points (knot {i})")
     if spline.k >= 2:
@@ -656,7 +669,8 @@ def _value_messages(spline) -> list[str]:
             "`accelerations` and higher derivatives must be frame data of the manifold (knot "
             "{i}): on a sphere, ambient derivatives either tangential or with the normal parts "
             "that |s| = 1 implies (Sphere.ambient_jet), or tangent vectors in its covariant "
-            "convention")
+            "convention"
+        )
     return messages
 
 
@@ -731,5 +745,3 @@ def validate(spline: Spline) -> Spline:
     for (ok, i), msg in zip(_value_flags(spline), _value_messages(spline), strict=True):
         checkify.check(ok, msg, i=i)
     return spline
-
-

@@ -66,8 +66,7 @@ def leibniz_derivative(phi, left_jet, right_jet, h, tau, order: int):
             u = jnp.where(far, 1.0 - tau, tau)
             w = jnp.where(far, (-1.0) ** a, 1.0) * phi(u, order=a) if a % 2 else phi(u, order=a)
         else:
-            w = jnp.where(far, (-1.0) ** a * phi.reflected(1.0 - tau, order=a),
-                          phi(tau, order=a))
+            w = jnp.where(far, (-1.0) ** a * phi.reflected(1.0 - tau, order=a), phi(tau, order=a))
         out = out + (math.comb(order, a) * w * h ** (-a))[..., None] * diff
     return out
 

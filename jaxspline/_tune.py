@@ -154,11 +154,13 @@ def _merge(params, params0, base: Spline, free_ends: bool) -> Spline:
             continue
         pts = base.points if free_ends else jax.tree.map(lambda x: x[1:-1], base.points)
         if j == 1 and not isinstance(man, Euclidean):
+
             def tangent(w, pts=pts):
                 return jax.vmap(lambda p, x: man.project(p, man.to_ambient(p, x)))(pts, w)
 
-            u = jax.tree.map(lambda a, b, c: a + (b - c), params0[name], tangent(u),
-                             tangent(params0[name]))
+            u = jax.tree.map(
+                lambda a, b, c: a + (b - c), params0[name], tangent(u), tangent(params0[name])
+            )
         if not free_ends:
             u = jax.tree.map(
                 lambda v, w: jnp.concatenate([v[:1], w, v[-1:]], axis=0), derivatives[j - 1], u
@@ -291,21 +293,38 @@ def _lbfgs_loop(loss, params0, steps, rtol, atol, ftol, report, settings: _LBFGS
     inf = jnp.asarray(jnp.inf, pdt)
     nan_hist = jnp.full((steps + 1,), jnp.nan, pdt)
     carry0 = dict(
-        x=params0, f=inf, g=zeros, d=zeros, gd=jnp.zeros((), pdt),
+        x=params0,
+        f=inf,
+        g=zeros,
+        d=zeros,
+        gd=jnp.zeros((), pdt),
         lb=direction.init(params0),
-        alpha=jnp.zeros((), pdt), lo=jnp.zeros((), pdt), hi=jnp.asarray(jnp.inf, pdt),
-        ls=jnp.zeros((), jnp.int32), k=jnp.zeros((), jnp.int32),
-        started=jnp.zeros((), bool), done=jnp.asarray(steps == 0),
-        status=jnp.zeros((), jnp.int32), df=inf, threshold=jnp.zeros((), pdt),
-        loss=nan_hist, gnorm=nan_hist,
+        alpha=jnp.zeros((), pdt),
+        lo=jnp.zeros((), pdt),
+        hi=jnp.asarray(jnp.inf, pdt),
+        ls=jnp.zeros((), jnp.int32),
+        k=jnp.zeros((), jnp.int32),
+        started=jnp.zeros((), bool),
+        done=jnp.asarray(steps == 0),
+        status=jnp.zeros((), jnp.int32),
+        df=inf,
+        threshold=jnp.zeros((), pdt),
+        loss=nan_hist,
+        gnorm=nan_hist,
     )
     if steps == 0:
         f, g = vg(params0)
         f = f.astype(pdt)
         gn = norm(g)
         ok = gn <= _threshold(rtol, atol, f, gn, params0)
-        carry0.update(f=f, g=g, loss=nan_hist.at[0].set(f), gnorm=nan_hist.at[0].set(gn),
-                      status=jnp.where(ok, 1, 0).astype(jnp.int32), converged=ok)
+        carry0.update(
+            f=f,
+            g=g,
+            loss=nan_hist.at[0].set(f),
+            gnorm=nan_hist.at[0].set(gn),
+            status=jnp.where(ok, 1, 0).astype(jnp.int32),
+            converged=ok,
+        )
         return carry0
 
     def body(c):
@@ -344,18 +363,38 @@ def _lbfgs_loop(loss, params0, steps, rtol, atol, ftol, report, settings: _LBFGS
         gd = jnp.where(descent, gd, -(gnorm**2))
         one = jnp.ones((), pdt)
         new = dict(
-            x=xt, f=ft, g=gt, d=d, gd=gd, lb=lb, alpha=one, lo=jnp.zeros((), pdt),
-            hi=jnp.asarray(jnp.inf, pdt), ls=jnp.zeros((), jnp.int32), k=k,
-            started=jnp.ones((), bool), done=converged | (k >= steps) | ~finite,
-            status=status, df=jnp.where(started, c["f"] - ft, inf), threshold=threshold,
-            loss=c["loss"].at[k].set(ft), gnorm=c["gnorm"].at[k].set(gnorm),
+            x=xt,
+            f=ft,
+            g=gt,
+            d=d,
+            gd=gd,
+            lb=lb,
+            alpha=one,
+            lo=jnp.zeros((), pdt),
+            hi=jnp.asarray(jnp.inf, pdt),
+            ls=jnp.zeros((), jnp.int32),
+            k=k,
+            started=jnp.ones((), bool),
+            done=converged | (k >= steps) | ~finite,
+            status=status,
+            df=jnp.where(started, c["f"] - ft, inf),
+            threshold=threshold,
+            loss=c["loss"].at[k].set(ft),
+            gnorm=c["gnorm"].at[k].set(gnorm),
         )
         # A rejected trial: shrink or expand the step.
         lo = jnp.where(too_short, c["alpha"], c["lo"])
         hi = jnp.where(too_long, c["alpha"], c["hi"])
         alpha = jnp.where(jnp.isinf(hi), 2.0 * c["alpha"], 0.5 * (lo + hi))
-        old = dict(c, alpha=alpha, lo=lo, hi=hi, ls=ls, done=failed,
-                   status=jnp.where(failed, 2, c["status"]).astype(jnp.int32))
+        old = dict(
+            c,
+            alpha=alpha,
+            lo=lo,
+            hi=hi,
+            ls=ls,
+            done=failed,
+            status=jnp.where(failed, 2, c["status"]).astype(jnp.int32),
+        )
         out = jax.tree.map(lambda a, b: jnp.where(take, a, b), new, old)
         if report is not None:
             report(take & (k % report.every == 0), k, ft, gnorm)
@@ -386,8 +425,7 @@ def _optax_loop(loss, params0, steps, rtol, atol, report, optimizer):
         f, g = vg(c["x"])
         gnorm = norm(g)
         finite = jnp.isfinite(f) & _all_finite(g)
-        threshold = jnp.where(i == 0, _threshold(rtol, atol, f, gnorm, c["x"]),
-                              c["threshold"])
+        threshold = jnp.where(i == 0, _threshold(rtol, atol, f, gnorm, c["x"]), c["threshold"])
         converged = finite & (gnorm <= threshold)
         stop = c["done"] | converged | ~finite | (i == steps)  # the last: evaluation only
         # A non-finite iterate: go back to the previous one.
@@ -399,15 +437,21 @@ def _optax_loop(loss, params0, steps, rtol, atol, report, optimizer):
         if report is not None:
             report(~c["done"] & (i < steps) & (i % report.every == 0), i, f, gnorm)
         k = c["k"] + jnp.where(stop, 0, 1)
-        status = jnp.where(c["done"], c["status"], jnp.where(converged, 1, jnp.where(
-            finite, 0, 3))).astype(jnp.int32)
-        new = dict(x=x_new, prev=x, state=state, done=stop, k=k, threshold=threshold,
-                   status=status)
+        status = jnp.where(
+            c["done"], c["status"], jnp.where(converged, 1, jnp.where(finite, 0, 3))
+        ).astype(jnp.int32)
+        new = dict(x=x_new, prev=x, state=state, done=stop, k=k, threshold=threshold, status=status)
         return new, (f, gnorm, finite)
 
-    carry0 = dict(x=params0, prev=params0, state=opt.init(params0), done=jnp.zeros((), bool),
-                  k=jnp.zeros((), jnp.int32), threshold=jnp.zeros((), rtol.dtype),
-                  status=jnp.zeros((), jnp.int32))
+    carry0 = dict(
+        x=params0,
+        prev=params0,
+        state=opt.init(params0),
+        done=jnp.zeros((), bool),
+        k=jnp.zeros((), jnp.int32),
+        threshold=jnp.zeros((), rtol.dtype),
+        status=jnp.zeros((), jnp.int32),
+    )
     c, (fs, gs, ok) = jax.lax.scan(body, carry0, jnp.arange(steps + 1))
     if steps:  # a non-finite final point (reverted to the previous one) repeats its record
         fs = fs.at[-1].set(jnp.where(ok[-1], fs[-1], fs[-2]))
@@ -438,11 +482,11 @@ def _report_if(flag, token, step, loss, grad_norm):
 
 
 @functools.partial(
-    jit, compiler_options=LOOP_COMPILER_OPTIONS,
+    jit,
+    compiler_options=LOOP_COMPILER_OPTIONS,
     static_argnames=("objective", "free_ends", "optimizer", "steps", "every"),
 )
-def _run(params0, base, rtol, atol, ftol, token, *, objective, free_ends, optimizer, steps,
-         every):
+def _run(params0, base, rtol, atol, ftol, token, *, objective, free_ends, optimizer, steps, every):
     def loss(params):
         return objective(_merge(params, params0, base, free_ends))
 
@@ -455,7 +499,10 @@ def _run(params0, base, rtol, atol, ftol, token, *, objective, free_ends, optimi
     if report is not None:
         report(jnp.ones((), bool), jnp.asarray(steps), c["loss"][-1], c["gnorm"][-1])
     history = TuneHistory(
-        loss=c["loss"], grad_norm=c["gnorm"], num_steps=c["k"], converged=c["converged"],
+        loss=c["loss"],
+        grad_norm=c["gnorm"],
+        num_steps=c["k"],
+        converged=c["converged"],
         status=c["status"],
     )
     return _merge(c["x"], params0, base, free_ends), history

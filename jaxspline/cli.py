@@ -85,19 +85,36 @@ def _parser() -> argparse.ArgumentParser:
     demo.add_argument("--no-plots", action="store_true", help="skip the figures (no matplotlib)")
 
     def frames_args(p):
-        p.add_argument("frames", metavar="FRAMES",
-                       help="input frames or trajectory (TUM, EuRoC, KITTI, .json, .csv, .npz)")
-        p.add_argument("--out", required=True, metavar="OUT",
-                       help="output (.txt/.tum, .csv, .json or .npz)")
-        p.add_argument("--format", default=None, choices=TRAJECTORY_FORMATS,
-                       help="format of FRAMES (default: detected)")
-        p.add_argument("--out-format", default=None, choices=TRAJECTORY_FORMATS,
-                       help="format of OUT (default: the input's where OUT's extension allows, "
-                       "else by extension)")
-        p.add_argument("--times", default=None, metavar="FILE",
-                       help="KITTI: timestamps, one per line (as KITTI's times.txt)")
-        p.add_argument("--rate", type=float, default=None, metavar="HZ",
-                       help="KITTI: timestamps i / HZ")
+        p.add_argument(
+            "frames",
+            metavar="FRAMES",
+            help="input frames or trajectory (TUM, EuRoC, KITTI, .json, .csv, .npz)",
+        )
+        p.add_argument(
+            "--out", required=True, metavar="OUT", help="output (.txt/.tum, .csv, .json or .npz)"
+        )
+        p.add_argument(
+            "--format",
+            default=None,
+            choices=TRAJECTORY_FORMATS,
+            help="format of FRAMES (default: detected)",
+        )
+        p.add_argument(
+            "--out-format",
+            default=None,
+            choices=TRAJECTORY_FORMATS,
+            help="format of OUT (default: the input's where OUT's extension allows, "
+            "else by extension)",
+        )
+        p.add_argument(
+            "--times",
+            default=None,
+            metavar="FILE",
+            help="KITTI: timestamps, one per line (as KITTI's times.txt)",
+        )
+        p.add_argument(
+            "--rate", type=float, default=None, metavar="HZ", help="KITTI: timestamps i / HZ"
+        )
         p.add_argument(
             "--derivatives-from",
             default=None,
@@ -169,15 +186,26 @@ def _parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     frames_args(fit)
-    fit.add_argument("--knot-spacing", type=float, required=True, metavar="DT",
-                     help="time between knots")
-    fit.add_argument("--k", type=int, default=None,
-                     help="derivative orders per knot (default 2, velocities and accelerations, "
-                     "where the manifold takes 2-frames, else 1)")
-    fit.add_argument("--smoothness", type=float, default=None, metavar="L",
-                     help="weight of the acceleration energy (default: js.fit's)")
-    fit.add_argument("--robust", default=None, choices=("huber", "cauchy"),
-                     help="a robust loss on the residuals")
+    fit.add_argument(
+        "--knot-spacing", type=float, required=True, metavar="DT", help="time between knots"
+    )
+    fit.add_argument(
+        "--k",
+        type=int,
+        default=None,
+        help="derivative orders per knot (default 2, velocities and accelerations, "
+        "where the manifold takes 2-frames, else 1)",
+    )
+    fit.add_argument(
+        "--smoothness",
+        type=float,
+        default=None,
+        metavar="L",
+        help="weight of the acceleration energy (default: js.fit's)",
+    )
+    fit.add_argument(
+        "--robust", default=None, choices=("huber", "cauchy"), help="a robust loss on the residuals"
+    )
     fit.add_argument("--steps", type=int, default=300, help="L-BFGS steps (default 300)")
 
     retime = sub.add_parser(
@@ -187,11 +215,19 @@ def _parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     frames_args(retime)
-    retime.add_argument("--max-speed", default=None, metavar="V[,V2]",
-                        help="speed limit, or one per channel (angular,linear on se3 and "
-                        "so3xr3); '-' for none in a channel")
-    retime.add_argument("--max-acceleration", default=None, metavar="A[,A2]",
-                        help="acceleration limit, or one per channel")
+    retime.add_argument(
+        "--max-speed",
+        default=None,
+        metavar="V[,V2]",
+        help="speed limit, or one per channel (angular,linear on se3 and "
+        "so3xr3); '-' for none in a channel",
+    )
+    retime.add_argument(
+        "--max-acceleration",
+        default=None,
+        metavar="A[,A2]",
+        help="acceleration limit, or one per channel",
+    )
 
     tune = sub.add_parser(
         "tune",
@@ -294,11 +330,20 @@ def _read(args):
         raise FrameFileError(args.out, f"cannot write: directory {directory} does not exist")
     if args.plot is not None:
         _check_plot_path(args.plot)
-    frames = read_trajectory(args.frames, in_format, manifold=args.manifold, times=args.times,
-                             rate=args.rate, tol=args.tol)
+    frames = read_trajectory(
+        args.frames,
+        in_format,
+        manifold=args.manifold,
+        times=args.times,
+        rate=args.rate,
+        tol=args.tol,
+    )
     if args.out_format in POSE_FORMATS and not _is_pose_manifold(frames.manifold):
-        raise FrameFileError(args.out, f"{args.out_format.upper()} files hold poses (se3, "
-                             f"so3xr3, so3-quatxr3); the spline is on {frames.name}")
+        raise FrameFileError(
+            args.out,
+            f"{args.out_format.upper()} files hold poses (se3, "
+            f"so3xr3, so3-quatxr3); the spline is on {frames.name}",
+        )
     completed, text = complete_derivatives(frames, args.derivatives_from, m=args.m)
     if completed is not frames:  # estimated (in part): say how
         _progress(text)
@@ -387,7 +432,8 @@ def _sample(args) -> int:
             raise _UsageError(
                 f"--at: time {float(ts[i])!r} is outside the knots [{float(t0)!r}, "
                 f"{float(t1)!r}] ({outside.size} of {ts.size} times; --extrapolate extend or "
-                "clamp to allow)")
+                "clamp to allow)"
+            )
     points, derivs = sample_spline(spline, ts, args.derivatives)
     fmt = write_trajectory(
         args.out,
@@ -402,8 +448,10 @@ def _sample(args) -> int:
         from ._plots import plot_spline
 
         plot_spline(args.plot, [("spline", spline)], frames=frames)
-    print(f"wrote {ts.size} samples to {args.out} ({fmt})"
-          + (f" and {args.plot}" if args.plot else ""))
+    print(
+        f"wrote {ts.size} samples to {args.out} ({fmt})"
+        + (f" and {args.plot}" if args.plot else "")
+    )
     return 0
 
 
@@ -413,8 +461,11 @@ def _sample(args) -> int:
 def _channel_text(names, values):
     parts = []
     for name, v in zip(names, values, strict=True):
-        parts.append(f"{name} {v * 180 / 3.141592653589793:.4g} deg" if name == "angular"
-                     else f"{name} {v:.4g}")
+        parts.append(
+            f"{name} {v * 180 / 3.141592653589793:.4g} deg"
+            if name == "angular"
+            else f"{name} {v:.4g}"
+        )
     return ", ".join(parts)
 
 
@@ -439,41 +490,66 @@ def _fit(args) -> int:
     out_format = output_format(args.out, args.out_format, like=in_format)
     if args.plot is not None:
         _check_plot_path(args.plot)
-    frames = read_trajectory(args.frames, in_format, manifold=args.manifold, times=args.times,
-                             rate=args.rate, tol=args.tol)
+    frames = read_trajectory(
+        args.frames,
+        in_format,
+        manifold=args.manifold,
+        times=args.times,
+        rate=args.rate,
+        tol=args.tol,
+    )
     man = frames.manifold
     args.k = min(2, man.max_order) if args.k is None else args.k
     if args.k > man.max_order:
         raise _UsageError(f"--k: {frames.name} takes frames up to order {man.max_order}")
     span = frames.times[-1] - frames.times[0]
     if args.knot_spacing > span:
-        raise _UsageError(f"--knot-spacing {args.knot_spacing} is longer than the samples "
-                          f"({span:g})")
+        raise _UsageError(
+            f"--knot-spacing {args.knot_spacing} is longer than the samples ({span:g})"
+        )
     _progress(f"fit: {frames.times.size} samples, knots every {args.knot_spacing:g}")
     start = time.perf_counter()
     try:
-        spline, info = fit(frames.times, frames.points, knot_spacing=args.knot_spacing,
-                           manifold=man, k=args.k, m=args.m, smoothness=args.smoothness,
-                           robust=args.robust, steps=args.steps, info=True)
+        spline, info = fit(
+            frames.times,
+            frames.points,
+            knot_spacing=args.knot_spacing,
+            manifold=man,
+            k=args.k,
+            m=args.m,
+            smoothness=args.smoothness,
+            robust=args.robust,
+            steps=args.steps,
+            info=True,
+        )
     except ValueError as err:
         raise _UsageError(str(err)) from None
     if out_format in ("tum", "euroc", "kitti"):
         points, _ = sample_spline(spline, frames.times, 0)
         write_trajectory(args.out, frames.times, points, man, (), format=out_format)
     else:
-        write_trajectory(args.out, np.asarray(spline.times), spline.points, man,
-                         spline.derivatives, format=out_format, m=spline.m,
-                         comment=f"jaxspline fit of {frames.path}")
+        write_trajectory(
+            args.out,
+            np.asarray(spline.times),
+            spline.points,
+            man,
+            spline.derivatives,
+            format=out_format,
+            m=spline.m,
+            comment=f"jaxspline fit of {frames.path}",
+        )
     if args.plot:
         from ._plots import plot_spline
 
         plot_spline(args.plot, [("fit", spline)], frames=frames)
     names = channel_names(man) if isinstance(man, Product) else (_factor_name(man),)
-    print(f"fit: RMS residual {_channel_text(names, info.rms_before)} -> "
-          f"{_channel_text(names, info.rms_after)} ({spline.num_knots} knots, "
-          f"{info.num_steps} steps, {'converged' if info.converged else 'not converged'}, "
-          f"{time.perf_counter() - start:.1f} s); wrote {args.out}"
-          + (f" and {args.plot}" if args.plot else ""))
+    print(
+        f"fit: RMS residual {_channel_text(names, info.rms_before)} -> "
+        f"{_channel_text(names, info.rms_after)} ({spline.num_knots} knots, "
+        f"{info.num_steps} steps, {'converged' if info.converged else 'not converged'}, "
+        f"{time.perf_counter() - start:.1f} s); wrote {args.out}"
+        + (f" and {args.plot}" if args.plot else "")
+    )
     return 0
 
 
@@ -485,9 +561,16 @@ def _write_result(args, frames, before, after, comment):
     from .io import write_trajectory
 
     new = after[1]
-    write_trajectory(args.out, np.asarray(new.times), new.points, frames.manifold,
-                     _storable(args.out_format, new.derivatives, args.out),
-                     format=args.out_format, m=new.m, comment=comment)
+    write_trajectory(
+        args.out,
+        np.asarray(new.times),
+        new.points,
+        frames.manifold,
+        _storable(args.out_format, new.derivatives, args.out),
+        format=args.out_format,
+        m=new.m,
+        comment=comment,
+    )
     if args.plot:
         from ._plots import plot_spline
 
@@ -502,12 +585,17 @@ def _storable(fmt, derivatives, path):
     from ._io import FrameFileError
 
     if fmt == "kitti":
-        raise FrameFileError(path, "KITTI files have no timestamps, so they cannot hold new "
-                             "knot times: write .json, .csv, .npz or TUM")
+        raise FrameFileError(
+            path,
+            "KITTI files have no timestamps, so they cannot hold new "
+            "knot times: write .json, .csv, .npz or TUM",
+        )
     if fmt in ("tum", "euroc"):
-        _progress(f"{fmt.upper()} keeps the knot poses and times"
-                  + (" and linear velocities" if fmt == "euroc" else "")
-                  + "; the other frame derivatives are in .json, .csv or .npz outputs")
+        _progress(
+            f"{fmt.upper()} keeps the knot poses and times"
+            + (" and linear velocities" if fmt == "euroc" else "")
+            + "; the other frame derivatives are in .json, .csv or .npz outputs"
+        )
         return tuple(derivatives[:1]) if fmt == "euroc" else ()
     return derivatives
 
@@ -523,7 +611,8 @@ def _limit(text, flag):
         values = [None if x in ("-", "") else float(x) for x in parts]
     except ValueError:
         raise _UsageError(
-            f"{flag} must be a number or comma-separated numbers; got {text!r}") from None
+            f"{flag} must be a number or comma-separated numbers; got {text!r}"
+        ) from None
     if any(v is not None and not v > 0 for v in values):
         raise _UsageError(f"{flag} must be > 0; got {text!r}")
     return values[0] if len(values) == 1 else tuple(values)
@@ -542,14 +631,19 @@ def _retime(args) -> int:
         fast, info = retime(spline, max_speed=vmax, max_acceleration=amax, info=True)
     except ValueError as err:
         raise _UsageError(str(err)) from None
-    _write_result(args, frames, ("input", spline), ("retimed", fast),
-                  f"jaxspline retime of {frames.path}")
-    peaks = ", ".join(f"{c} {v:.4g}/{a:.4g}" for c, v, a in
-                      zip(info.channels, info.peak_speed, info.peak_acceleration, strict=True))
-    print(f"total time {info.input_total_time:.6g} -> {info.total_time:.6g} s (uniform scaling "
-          f"{info.uniform_total_time:.6g} s); peak speed/acceleration {peaks}; "
-          f"{'within' if info.within_limits else 'NOT within'} the limits; wrote {args.out}"
-          + (f" and {args.plot}" if args.plot else ""))
+    _write_result(
+        args, frames, ("input", spline), ("retimed", fast), f"jaxspline retime of {frames.path}"
+    )
+    peaks = ", ".join(
+        f"{c} {v:.4g}/{a:.4g}"
+        for c, v, a in zip(info.channels, info.peak_speed, info.peak_acceleration, strict=True)
+    )
+    print(
+        f"total time {info.input_total_time:.6g} -> {info.total_time:.6g} s (uniform scaling "
+        f"{info.uniform_total_time:.6g} s); peak speed/acceleration {peaks}; "
+        f"{'within' if info.within_limits else 'NOT within'} the limits; wrote {args.out}"
+        + (f" and {args.plot}" if args.plot else "")
+    )
     return 0
 
 
@@ -566,7 +660,6 @@ _STATUS = {
 
 def _tune(args) -> int:
     import numpy as np
-
 
     try:
         from ._objectives import OBJECTIVES
@@ -615,8 +708,13 @@ def _tune(args) -> int:
         progress=False,
     )
     loss = np.asarray(history.loss)
-    _write_result(args, frames, ("before", spline), ("tuned", tuned),
-                  f"jaxspline tune: {args.objective} over {','.join(free)} of {frames.path}")
+    _write_result(
+        args,
+        frames,
+        ("before", spline),
+        ("tuned", tuned),
+        f"jaxspline tune: {args.objective} over {','.join(free)} of {frames.path}",
+    )
     status = _STATUS.get(int(getattr(history, "status", -1)), "")
     state = "converged" if bool(history.converged) else "not converged"
     print(

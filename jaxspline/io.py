@@ -122,8 +122,10 @@ def detect_format(path) -> str:
     if count == 12:
         return "kitti"
     raise FrameFileError(
-        path, f"cannot tell the format: the first data line has {count} numbers (TUM has 8, "
-        "KITTI 12); name it with format= (--format)")
+        path,
+        f"cannot tell the format: the first data line has {count} numbers (TUM has 8, "
+        "KITTI 12); name it with format= (--format)",
+    )
 
 
 # --- pose manifolds -----------------------------------------------------------------------------
@@ -134,16 +136,19 @@ def pose_manifold(name: str | Manifold | None = None) -> Manifold:
     manifold itself."""
     man = name if isinstance(name, Manifold) else parse_manifold(name or DEFAULT_POSE_MANIFOLD)
     if not _is_pose_manifold(man):
-        raise ValueError(
-            f"poses need se3, so3xr3 or so3-quatxr3; got {manifold_name(man)}")
+        raise ValueError(f"poses need se3, so3xr3 or so3-quatxr3; got {manifold_name(man)}")
     return man
 
 
 def _is_pose_manifold(man) -> bool:
     if isinstance(man, SE3):
         return True
-    return (isinstance(man, Product) and len(man.factors) == 2
-            and isinstance(man.factors[0], SO3) and man.factors[1] == Euclidean(3))
+    return (
+        isinstance(man, Product)
+        and len(man.factors) == 2
+        and isinstance(man.factors[0], SO3)
+        and man.factors[1] == Euclidean(3)
+    )
 
 
 def _quaternion_to_matrix(q):
@@ -244,14 +249,19 @@ def _numeric_rows(path, expect: int | None, what: str):
                 continue
             fields = [x for x in _SPLIT.split(s) if x]
             if expect is not None and len(fields) != expect:
-                raise FrameFileError(path, f"expected {expect} numbers ({what}); found "
-                                     f"{len(fields)}", len(rows) + 1, number)
+                raise FrameFileError(
+                    path,
+                    f"expected {expect} numbers ({what}); found {len(fields)}",
+                    len(rows) + 1,
+                    number,
+                )
             try:
                 rows.append([float(x) for x in fields])
             except ValueError:
                 bad = next(x for x in fields if not _is_float(x))
-                raise FrameFileError(path, f"not a number: {bad!r}", len(rows) + 1,
-                                     number) from None
+                raise FrameFileError(
+                    path, f"not a number: {bad!r}", len(rows) + 1, number
+                ) from None
             lines.append(number)
     if not rows:
         raise FrameFileError(path, "empty file (no poses)")
@@ -272,8 +282,12 @@ def _check_times(path, t, lines):
             raise FrameFileError(path, f"time is not finite ({t[i]})", i + 1, int(lines[i]))
         if i and not t[i] > t[i - 1]:
             raise FrameFileError(
-                path, f"time {float(t[i])!r} is not after the previous time "
-                f"{float(t[i - 1])!r} (times must be strictly increasing)", i + 1, int(lines[i]))
+                path,
+                f"time {float(t[i])!r} is not after the previous time "
+                f"{float(t[i - 1])!r} (times must be strictly increasing)",
+                i + 1,
+                int(lines[i]),
+            )
 
 
 def _check_quaternions(path, q, lines, tol):
@@ -282,8 +296,12 @@ def _check_quaternions(path, q, lines, tol):
     if bad.size:
         i = int(bad[0])
         raise FrameFileError(
-            path, f"quaternion is not a unit quaternion (|q| = {norm[i]:.9g}; tolerance {tol:g}, "
-            "--tol to accept more)", i + 1, int(lines[i]))
+            path,
+            f"quaternion is not a unit quaternion (|q| = {norm[i]:.9g}; tolerance {tol:g}, "
+            "--tol to accept more)",
+            i + 1,
+            int(lines[i]),
+        )
     return q / norm[:, None]
 
 
@@ -294,8 +312,12 @@ def _check_rotations(path, r, lines, tol):
     if bad.size:
         i = int(bad[0])
         raise FrameFileError(
-            path, f"rotation is not orthogonal (error {err[i]:.3g} > tolerance {tol:g}, --tol to "
-            "accept more)", i + 1, int(lines[i]))
+            path,
+            f"rotation is not orthogonal (error {err[i]:.3g} > tolerance {tol:g}, --tol to "
+            "accept more)",
+            i + 1,
+            int(lines[i]),
+        )
     import jax.numpy as jnp
 
     from .manifolds._lie import nearest_rotation
@@ -344,14 +366,16 @@ def _read_euroc(path, tol):
                 continue
             where = (len(rows) + 1, number)
             if len(row) < len(header):
-                raise FrameFileError(path, f"expected {len(header)} columns; found {len(row)}",
-                                     *where)
+                raise FrameFileError(
+                    path, f"expected {len(header)} columns; found {len(row)}", *where
+                )
             fields = [row[c].strip() for c in cols]
             try:
                 ns.append(int(fields[0]))
             except ValueError:
-                raise FrameFileError(path, f"timestamp is not an integer (nanoseconds): "
-                                     f"{fields[0]!r}", *where) from None
+                raise FrameFileError(
+                    path, f"timestamp is not an integer (nanoseconds): {fields[0]!r}", *where
+                ) from None
             try:
                 rows.append([float(x) for x in fields[1:]])
             except ValueError:
@@ -381,16 +405,24 @@ def _read_kitti(path, tol, times, rate):
             raise FrameFileError(path, f"the rate must be > 0; got {rate}")
         t = np.arange(n, dtype=np.float64) / float(rate)
     else:
-        raise FrameFileError(path, "KITTI poses have no timestamps: give times= (--times FILE) "
-                             "or rate= (--rate HZ)")
+        raise FrameFileError(
+            path, "KITTI poses have no timestamps: give times= (--times FILE) or rate= (--rate HZ)"
+        )
     _check_times(path, t, lines)
     m = values.reshape(n, 3, 4)
     r = _check_rotations(path, m[:, :, :3], lines, tol)
     return t, None, m[:, :, 3], None, r
 
 
-def read_trajectory(path, format: str | None = None, *, manifold=None, times=None,
-                    rate: float | None = None, tol: float | None = None) -> Frames:
+def read_trajectory(
+    path,
+    format: str | None = None,
+    *,
+    manifold=None,
+    times=None,
+    rate: float | None = None,
+    tol: float | None = None,
+) -> Frames:
     """Read a trajectory or frames file.
 
     Args:
@@ -409,12 +441,18 @@ def read_trajectory(path, format: str | None = None, *, manifold=None, times=Non
     path = str(path)
     fmt = detect_format(path) if format is None else format
     if fmt not in TRAJECTORY_FORMATS:
-        raise FrameFileError(path, f"unknown format {fmt!r} (one of "
-                             f"{', '.join(TRAJECTORY_FORMATS)})")
+        raise FrameFileError(
+            path, f"unknown format {fmt!r} (one of {', '.join(TRAJECTORY_FORMATS)})"
+        )
     if fmt not in POSE_FORMATS:
         name = manifold_name(manifold) if isinstance(manifold, Manifold) else manifold
-        return read_frames(path, manifold=name, tol=DEFAULT_TOL if tol is None else tol,
-                           require_velocities=False, format=fmt)
+        return read_frames(
+            path,
+            manifold=name,
+            tol=DEFAULT_TOL if tol is None else tol,
+            require_velocities=False,
+            format=fmt,
+        )
     try:
         man = pose_manifold(manifold)
     except ValueError as err:
@@ -476,8 +514,9 @@ def read_times(spec) -> np.ndarray:
 DERIVATIVE_SOURCES = ("file", "central", "min-energy")
 
 
-def complete_derivatives(frames: Frames, source: str | None = None, *, order: int | None = None,
-                         m: int | None = None):
+def complete_derivatives(
+    frames: Frames, source: str | None = None, *, order: int | None = None, m: int | None = None
+):
     """``(frames, description)``: the frames with derivatives to interpolate with.
 
     ``source``: ``"file"`` (the file's derivatives; an EuRoC file's recorded linear velocities
@@ -498,25 +537,29 @@ def complete_derivatives(frames: Frames, source: str | None = None, *, order: in
     if source is None:
         source = "file" if has_file else "central"
     if source not in DERIVATIVE_SOURCES:
-        raise FrameFileError(frames.path, f"derivatives from {source!r}: one of "
-                             f"{', '.join(DERIVATIVE_SOURCES)}")
+        raise FrameFileError(
+            frames.path, f"derivatives from {source!r}: one of {', '.join(DERIVATIVE_SOURCES)}"
+        )
     if source == "file" and frames.derivatives:
         return frames, f"derivatives from the file (orders 1..{frames.k})"
     if source == "file" and not has_file:
-        raise FrameFileError(frames.path, "the file has no derivatives: estimate them (central "
-                             "or min-energy)")
+        raise FrameFileError(
+            frames.path, "the file has no derivatives: estimate them (central or min-energy)"
+        )
     man = frames.manifold
     order = order if order is not None else min(2, man.max_order)
     pts = jax.tree.map(jnp.asarray, frames.points)
     method = "central" if source == "file" else source
-    est = estimate_derivatives(jnp.asarray(frames.times), pts, man, order=order, method=method,
-                               m=m)
+    est = estimate_derivatives(jnp.asarray(frames.times), pts, man, order=order, method=method, m=m)
     est = [jax.tree.map(np.asarray, d) for d in est]
     names = ["velocities", "accelerations"][:order]
     if source == "file":
         est[0] = merge_linear_velocities(man, frames.points, est[0], frames.linear_velocities)
-        text = ("linear velocities from the file; angular velocities"
-                + (" and accelerations" if order > 1 else "") + " by central differences")
+        text = (
+            "linear velocities from the file; angular velocities"
+            + (" and accelerations" if order > 1 else "")
+            + " by central differences"
+        )
     else:
         how = {"central": "central differences", "min-energy": "minimum energy"}[source]
         text = f"{' and '.join(names)} estimated from the points ({how})"
@@ -532,14 +575,18 @@ def output_format(path, format: str | None = None, like: str | None = None) -> s
     path = str(path)
     if format is not None:
         if format not in TRAJECTORY_FORMATS:
-            raise FrameFileError(path, f"unknown format {format!r} (one of "
-                                 f"{', '.join(TRAJECTORY_FORMATS)})")
+            raise FrameFileError(
+                path, f"unknown format {format!r} (one of {', '.join(TRAJECTORY_FORMATS)})"
+            )
         return format
     ext = os.path.splitext(path)[1].lower()
     by_ext = {".json": "json", ".npz": "npz", ".csv": "csv", ".tum": "tum", ".txt": "tum"}
     if ext not in by_ext:
-        raise FrameFileError(path, f"unsupported file type {ext or '(none)'!r} (use .txt/.tum, "
-                             ".csv, .json or .npz, or name the format)")
+        raise FrameFileError(
+            path,
+            f"unsupported file type {ext or '(none)'!r} (use .txt/.tum, "
+            ".csv, .json or .npz, or name the format)",
+        )
     if like == "kitti" and ext == ".txt":
         return "kitti"
     if like == "euroc" and ext == ".csv":
@@ -547,8 +594,18 @@ def output_format(path, format: str | None = None, like: str | None = None) -> s
     return by_ext[ext]
 
 
-def write_trajectory(path, times, points, manifold, derivatives=(), *, format=None, like=None,
-                     comment: str | None = None, m: int | None = None) -> str:
+def write_trajectory(
+    path,
+    times,
+    points,
+    manifold,
+    derivatives=(),
+    *,
+    format=None,
+    like=None,
+    comment: str | None = None,
+    m: int | None = None,
+) -> str:
     """Write a trajectory (times (n,), points on ``manifold``, optional derivatives of orders
     1, 2, ... in tangent coordinates) atomically; returns the format written.
 
@@ -563,17 +620,20 @@ def write_trajectory(path, times, points, manifold, derivatives=(), *, format=No
     if not os.path.isdir(directory):
         raise FrameFileError(path, f"cannot write: directory {directory} does not exist")
     if fmt not in POSE_FORMATS:
-        write_frames(path, manifold, times, points, derivatives, comment=comment, format=fmt,
-                     m=m)
+        write_frames(path, manifold, times, points, derivatives, comment=comment, format=fmt, m=m)
         return fmt
     if not _is_pose_manifold(manifold):
-        raise FrameFileError(path, f"{fmt.upper()} files hold poses (se3, so3xr3, so3-quatxr3); "
-                             f"the spline is on {manifold_name(manifold)}")
+        raise FrameFileError(
+            path,
+            f"{fmt.upper()} files hold poses (se3, so3xr3, so3-quatxr3); "
+            f"the spline is on {manifold_name(manifold)}",
+        )
     limit = 1 if fmt == "euroc" else 0
     if len(derivatives) > limit:
         what = "the linear velocity only" if limit else "poses only"
-        raise FrameFileError(path, f"{fmt.upper()} files hold {what}; write derivatives to "
-                             ".json, .csv or .npz")
+        raise FrameFileError(
+            path, f"{fmt.upper()} files hold {what}; write derivatives to .json, .csv or .npz"
+        )
     t = np.asarray(times, np.float64).reshape(-1)
     r, x, q = _points_to_poses(manifold, points)
     rep = lambda a: repr(float(a))  # noqa: E731
@@ -590,8 +650,16 @@ def write_trajectory(path, times, points, manifold, derivatives=(), *, format=No
                 block = np.concatenate([r[i], x[i][:, None]], axis=1).ravel()
                 f.write(" ".join(rep(a) for a in block) + "\n")
         else:
-            header = ["#timestamp [ns]", "p_RS_R_x [m]", "p_RS_R_y [m]", "p_RS_R_z [m]",
-                      "q_RS_w []", "q_RS_x []", "q_RS_y []", "q_RS_z []"]
+            header = [
+                "#timestamp [ns]",
+                "p_RS_R_x [m]",
+                "p_RS_R_y [m]",
+                "p_RS_R_z [m]",
+                "q_RS_w []",
+                "q_RS_x []",
+                "q_RS_y []",
+                "q_RS_z []",
+            ]
             lin = None
             if derivatives:
                 header += ["v_RS_R_x [m s^-1]", "v_RS_R_y [m s^-1]", "v_RS_R_z [m s^-1]"]

@@ -166,11 +166,13 @@ class Reference:
             w, x, y, z = (mp.mpf(float(c)) for c in np.asarray(p, np.float64))
             n2 = w * w + x * x + y * y + z * z
             s = 2 / n2
-            return mp.matrix([
-                [1 - s * (y * y + z * z), s * (x * y - w * z), s * (x * z + w * y)],
-                [s * (x * y + w * z), 1 - s * (x * x + z * z), s * (y * z - w * x)],
-                [s * (x * z - w * y), s * (y * z + w * x), 1 - s * (x * x + y * y)],
-            ])
+            return mp.matrix(
+                [
+                    [1 - s * (y * y + z * z), s * (x * y - w * z), s * (x * z + w * y)],
+                    [s * (x * y + w * z), 1 - s * (x * x + z * z), s * (y * z - w * x)],
+                    [s * (x * z - w * y), s * (y * z + w * x), 1 - s * (x * x + y * y)],
+                ]
+            )
         if k in ("so3", "son", "se3"):
             return _mat(p)
         return _vec(p)
@@ -257,8 +259,9 @@ def jacobian(f, x, h="1e-15"):
     for j in range(x.rows):
         e = mp.zeros(x.rows, 1)
         e[j] = h
-        cols.append([(a - b) / (2 * h) for a, b in zip(flat(f(x + e)), flat(f(x - e)),
-                                                        strict=True)])
+        cols.append(
+            [(a - b) / (2 * h) for a, b in zip(flat(f(x + e)), flat(f(x - e)), strict=True)]
+        )
     return np.array([[float(c[i]) for c in cols] for i in range(len(cols[0]))])
 
 

@@ -50,10 +50,16 @@ def random_frames(manifold, seed, n=6, k=1, scale=1.0):
     keys = jax.random.split(key_v, n * k).reshape(k, n)
     derivatives = []
     for j in range(k):
-        derivatives.append(_stack([
-            manifold.random_tangent(keys[j, i], jax.tree.map(lambda x, i=i: x[i], points), scale)
-            for i in range(n)
-        ]))
+        derivatives.append(
+            _stack(
+                [
+                    manifold.random_tangent(
+                        keys[j, i], jax.tree.map(lambda x, i=i: x[i], points), scale
+                    )
+                    for i in range(n)
+                ]
+            )
+        )
     return times, points, tuple(derivatives)
 
 
@@ -78,8 +84,9 @@ def assert_close(a, b, tol, relative_to=None):
     """|a − b| <= tol · max(1, max |relative_to|) leafwise (relative_to defaults to b);
     NaN or inf anywhere fails."""
     ref = b if relative_to is None else relative_to
-    scale = max([1.0] + [float(np.max(np.abs(np.asarray(x)), initial=0.0))
-                         for x in jax.tree.leaves(ref)])
+    scale = max(
+        [1.0] + [float(np.max(np.abs(np.asarray(x)), initial=0.0)) for x in jax.tree.leaves(ref)]
+    )
     err = max_abs_diff(a, b)
     assert err <= tol * scale, f"error {err:.3e} > {tol:.1e} x {scale:.3g}"
 
@@ -95,8 +102,12 @@ def geodesic_angle(man, left, right):
     independently of the library's log. It decides the conditioning of the log near the cut
     locus. Shape: the batch shape of the points."""
     if isinstance(man, Product):
-        return np.max(np.stack([geodesic_angle(f, a, b)
-                                for f, a, b in zip(man.factors, left, right, strict=True)]), 0)
+        return np.max(
+            np.stack(
+                [geodesic_angle(f, a, b) for f, a, b in zip(man.factors, left, right, strict=True)]
+            ),
+            0,
+        )
     left, right = np.asarray(left, np.float64), np.asarray(right, np.float64)
     if isinstance(man, Euclidean):
         return np.zeros(left.shape[:-1])

@@ -8,22 +8,78 @@ import jaxspline as js
 import jaxspline.io
 
 PUBLIC = {
-    "COMPILER_OPTIONS", "Euclidean", "FitInfo", "Manifold", "OBJECTIVES", "Product",
-    "RetimeInfo", "SE3", "SO", "SO3", "Smoothing", "Sphere", "Spline", "TuneHistory",
-    "acceleration_limit_penalty", "arc_length", "batch_mesh", "energy", "estimate_derivatives",
-    "evaluate_chunked", "fit", "get_objective", "interpolate", "learnable_smoothing",
-    "peak_acceleration", "peak_speed", "retime", "sample_uniform", "shard_batch",
-    "shard_evaluate", "smoothing", "speed_limit_penalty", "stack", "total_time", "tune",
-    "uniform_times", "validate",
+    "COMPILER_OPTIONS",
+    "Euclidean",
+    "FitInfo",
+    "Manifold",
+    "OBJECTIVES",
+    "Product",
+    "RetimeInfo",
+    "SE3",
+    "SO",
+    "SO3",
+    "Smoothing",
+    "Sphere",
+    "Spline",
+    "TuneHistory",
+    "acceleration_limit_penalty",
+    "arc_length",
+    "batch_mesh",
+    "energy",
+    "estimate_derivatives",
+    "evaluate_chunked",
+    "fit",
+    "get_objective",
+    "interpolate",
+    "learnable_smoothing",
+    "peak_acceleration",
+    "peak_speed",
+    "retime",
+    "sample_uniform",
+    "shard_batch",
+    "shard_evaluate",
+    "smoothing",
+    "speed_limit_penalty",
+    "stack",
+    "total_time",
+    "tune",
+    "uniform_times",
+    "validate",
 }
-IO = {"TRAJECTORY_FORMATS", "POSE_TOL", "DERIVATIVE_SOURCES", "detect_format",
-      "read_trajectory", "write_trajectory", "read_times", "pose_manifold",
-      "complete_derivatives"}
+IO = {
+    "TRAJECTORY_FORMATS",
+    "POSE_TOL",
+    "DERIVATIVE_SOURCES",
+    "detect_format",
+    "read_trajectory",
+    "write_trajectory",
+    "read_times",
+    "pose_manifold",
+    "complete_derivatives",
+}
 #: shared/DESIGN.md, "Public contract" (copied by hand: update both together).
-CONTRACT = {"smoothing", "Euclidean", "SO3", "SO", "SE3", "Sphere", "Product", "interpolate",
-            "energy", "tune", "retime", "stack"}
-SPLINE_METHODS = {"derivative", "velocity", "covariant_acceleration", "times", "points",
-                  "velocities"}
+CONTRACT = {
+    "smoothing",
+    "Euclidean",
+    "SO3",
+    "SO",
+    "SE3",
+    "Sphere",
+    "Product",
+    "interpolate",
+    "energy",
+    "tune",
+    "retime",
+    "stack",
+}
+SPLINE_METHODS = {
+    "derivative",
+    "velocity",
+    "covariant_acceleration",
+    "times",
+    "points",
+    "velocities",
+}
 
 
 def test_exported_names_are_pinned():
@@ -62,8 +118,12 @@ def test_every_program_jaxspline_jits_takes_its_compiler_options():
         if path.name == "_compile.py":
             continue
         for node in ast.walk(ast.parse(path.read_text())):
-            if (isinstance(node, ast.Attribute) and node.attr == "jit"
-                    and isinstance(node.value, ast.Name) and node.value.id == "jax"):
+            if (
+                isinstance(node, ast.Attribute)
+                and node.attr == "jit"
+                and isinstance(node.value, ast.Name)
+                and node.value.id == "jax"
+            ):
                 found.append(f"{path.relative_to(root)}:{node.lineno}")
     assert not found, found
     assert js.COMPILER_OPTIONS == {"xla_cpu_use_fusion_emitters": False}
@@ -80,10 +140,18 @@ def test_every_program_jaxspline_jits_takes_its_compiler_options():
     finally:
         jax.jit = original
     top = {"compiler_options": js.COMPILER_OPTIONS}
-    assert calls == [top, {}, dict(top, static_argnums=1), {"static_argnums": 1},
-                     {"compiler_options": LOOP_COMPILER_OPTIONS}, {}]
-    assert LOOP_COMPILER_OPTIONS == dict(js.COMPILER_OPTIONS, xla_disable_hlo_passes=(
-        "while-loop-invariant-code-motion,simplify-while-loops"))
+    assert calls == [
+        top,
+        {},
+        dict(top, static_argnums=1),
+        {"static_argnums": 1},
+        {"compiler_options": LOOP_COMPILER_OPTIONS},
+        {},
+    ]
+    assert LOOP_COMPILER_OPTIONS == dict(
+        js.COMPILER_OPTIONS,
+        xla_disable_hlo_passes=("while-loop-invariant-code-motion,simplify-while-loops"),
+    )
     assert _tune._run.compiler_options is _fit._run.compiler_options is LOOP_COMPILER_OPTIONS
     assert _spline._jit_evaluate.compiler_options is js.COMPILER_OPTIONS
     # called eagerly it compiles with the options; under a transformation (where JAX refuses
@@ -98,6 +166,7 @@ def test_every_program_jaxspline_jits_takes_its_compiler_options():
     s = js.interpolate([0.0, 1.0, 2.0], [[0.0, 0.0], [1.0, 1.0], [2.0, 0.0]], m=2)
     t = jax.numpy.asarray([0.5, 1.5], s.dtype)
     np.testing.assert_array_equal(jax.jit(lambda: s(t))(), s(t))
-    np.testing.assert_array_equal(jax.jit(lambda: js.sample_uniform(s, 5))(),
-                                  js.sample_uniform(s, 5))
+    np.testing.assert_array_equal(
+        jax.jit(lambda: js.sample_uniform(s, 5))(), js.sample_uniform(s, 5)
+    )
     assert f.top._cache_size() == 1  # the eager call; the nested one is traced inline

@@ -8,10 +8,15 @@ import sys
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 TOPICS = {
-    "two-step vs de Casteljau", "R^3 random queries (101 knots)",
-    "SO3 random queries (101 knots)", "every manifold, random queries (101 knots)",
-    "uniform grid vs roofline", "batched SE3 generation",
-    "memory, 10^7 points", "jit compile time", "first call: tune and gradients",
+    "two-step vs de Casteljau",
+    "R^3 random queries (101 knots)",
+    "SO3 random queries (101 knots)",
+    "every manifold, random queries (101 knots)",
+    "uniform grid vs roofline",
+    "batched SE3 generation",
+    "memory, 10^7 points",
+    "jit compile time",
+    "first call: tune and gradients",
     "build + first evaluation",
 }
 
@@ -19,13 +24,25 @@ TOPICS = {
 def test_benchmarks_smoke(tmp_path):
     proc = subprocess.run(
         [sys.executable, "-m", "benchmarks", "--smoke", "--out", str(tmp_path)],
-        cwd=ROOT, capture_output=True, text=True, timeout=600,
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     data = json.loads((tmp_path / "benchmarks.json").read_text())
     machine = data["machine"]
-    for key in ("cpu_model", "cores", "jax", "jaxlib", "scipy", "dtype", "date",
-                "loadavg_start", "loadavg_end"):
+    for key in (
+        "cpu_model",
+        "cores",
+        "jax",
+        "jaxlib",
+        "scipy",
+        "dtype",
+        "date",
+        "loadavg_start",
+        "loadavg_end",
+    ):
         assert key in machine, key
     assert machine["smoke"] is True and machine["x64"] is True
     rows = data["rows"]

@@ -253,18 +253,32 @@ def test_sample_writes_lie_group_frames_of_any_order(tmp_path):
     name, times, points, omega = _frames("so3")
     acc = np.array([[0.0, 1.0, 0.0], [0.5, 0.0, -0.2], [0.0, 0.3, 1.0]])
     src = tmp_path / "so3.json"
-    src.write_text(json.dumps({"manifold": "so3", "m": 3, "times": times.tolist(),
-                               "points": points.tolist(), "velocities": omega.tolist(),
-                               "accelerations": acc.tolist()}))
+    src.write_text(
+        json.dumps(
+            {
+                "manifold": "so3",
+                "m": 3,
+                "times": times.tolist(),
+                "points": points.tolist(),
+                "velocities": omega.tolist(),
+                "accelerations": acc.tolist(),
+            }
+        )
+    )
     out = tmp_path / "s.npz"
     assert main(["sample", str(src), "--num", "9", "--derivatives", "3", "--out", str(out)]) == 0
     z = np.load(out)
-    s = js.interpolate(jnp.asarray(times), jnp.asarray(points).reshape(3, 3, 3),
-                       jnp.asarray(omega), jnp.asarray(acc), m=3, manifold=js.manifolds.SO3())
+    s = js.interpolate(
+        jnp.asarray(times),
+        jnp.asarray(points).reshape(3, 3, 3),
+        jnp.asarray(omega),
+        jnp.asarray(acc),
+        m=3,
+        manifold=js.manifolds.SO3(),
+    )
     tq = jnp.asarray(z["times"])
     for j, key in enumerate(["velocities", "accelerations", "derivatives_3"], start=1):
-        np.testing.assert_allclose(z[key], s.velocity_derivative(tq, j - 1), rtol=1e-12,
-                                   atol=1e-12)
+        np.testing.assert_allclose(z[key], s.velocity_derivative(tq, j - 1), rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(z["accelerations"][::4], acc, rtol=0, atol=1e-10)
     np.testing.assert_allclose(z["derivatives_3"][::4], 0.0, rtol=0, atol=1e-10)  # k < 3
     again = tmp_path / "again.npz"
@@ -282,14 +296,29 @@ def test_sample_writes_sphere_frames_of_any_order(tmp_path):
     acc = np.array([[0.0, 0.2, -0.4], [0.3, 0.0, 0.0], [0.0, 0.0, 0.5]])
     acc -= np.sum(points * acc, axis=1, keepdims=True) * points
     src = tmp_path / "s2.json"
-    src.write_text(json.dumps({"manifold": "sphere2", "m": 3, "times": times.tolist(),
-                               "points": points.tolist(), "velocities": vel.tolist(),
-                               "accelerations": acc.tolist()}))
+    src.write_text(
+        json.dumps(
+            {
+                "manifold": "sphere2",
+                "m": 3,
+                "times": times.tolist(),
+                "points": points.tolist(),
+                "velocities": vel.tolist(),
+                "accelerations": acc.tolist(),
+            }
+        )
+    )
     out = tmp_path / "s.npz"
     assert main(["sample", str(src), "--num", "9", "--derivatives", "3", "--out", str(out)]) == 0
     z = np.load(out)
-    s = js.interpolate(jnp.asarray(times), jnp.asarray(points), jnp.asarray(vel),
-                       jnp.asarray(acc), m=3, manifold=js.manifolds.Sphere(2))
+    s = js.interpolate(
+        jnp.asarray(times),
+        jnp.asarray(points),
+        jnp.asarray(vel),
+        jnp.asarray(acc),
+        m=3,
+        manifold=js.manifolds.Sphere(2),
+    )
     tq = jnp.asarray(z["times"])
     for j, key in enumerate(["velocities", "accelerations", "derivatives_3"], start=1):
         np.testing.assert_allclose(z[key], s.derivative(tq, j), rtol=1e-12, atol=1e-12)
@@ -728,11 +757,15 @@ def test_frames_without_velocities_are_estimated(tmp_path, capsys):
     src.write_text("# manifold: r2\nt,p0,p1\n0,0,0\n1,1,1\n2,4,2\n")
     out = tmp_path / "o.csv"
     assert main(["sample", str(src), "--num", "5", "--derivatives", "1", "--out", str(out)]) == 0
-    assert "velocities and accelerations estimated from the points (central differences)" in \
-        capsys.readouterr().err
+    assert (
+        "velocities and accelerations estimated from the points (central differences)"
+        in capsys.readouterr().err
+    )
     rows = np.loadtxt(out, delimiter=",", comments="#", skiprows=3)
     np.testing.assert_allclose(rows[::2, 1:3], [[0, 0], [1, 1], [4, 2]], atol=1e-12)
     np.testing.assert_allclose(rows[2, 3:5], [2.0, 1.0], atol=1e-12)  # x = t², y = t
-    assert main(["sample", str(src), "--num", "3", "--derivatives-from", "file",
-                 "--out", str(out)]) == 2
+    assert (
+        main(["sample", str(src), "--num", "3", "--derivatives-from", "file", "--out", str(out)])
+        == 2
+    )
     assert "has no derivatives" in capsys.readouterr().err

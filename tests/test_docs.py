@@ -13,9 +13,7 @@ import jaxspline
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 #: Every module of the package (found by walking it, not kept by hand).
-MODULES = sorted(
-    m.name for m in pkgutil.walk_packages(jaxspline.__path__, prefix="jaxspline.")
-)
+MODULES = sorted(m.name for m in pkgutil.walk_packages(jaxspline.__path__, prefix="jaxspline."))
 
 
 def test_every_module_is_found():

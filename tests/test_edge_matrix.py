@@ -56,8 +56,17 @@ MANIFOLDS = {
     "so3xr3": Product(SO3(), Euclidean(3)),
 }
 
-CASES = ["generic", "zero_velocity", "identical", "near_identical", "pi_minus", "pi",
-         "short", "long", "many_turns"]
+CASES = [
+    "generic",
+    "zero_velocity",
+    "identical",
+    "near_identical",
+    "pi_minus",
+    "pi",
+    "short",
+    "long",
+    "many_turns",
+]
 #: the cases on the cut locus (no unique geodesic: no interior reference)
 CUT_LOCUS = {"pi"}
 TURNS = 20 * np.pi + 0.3  # a component rotates by 10 turns and 0.3 rad within one segment
@@ -144,8 +153,9 @@ def build_cases(name):
     """{case: (times (4,), points, velocities)} in float64 numpy for one manifold."""
     man = MANIFOLDS[name]
     rng = np.random.default_rng(7)
-    exp = lambda p, v: _tmap(np.asarray, man.exp(  # noqa: E731
-        _tmap(jnp.asarray, p), _tmap(jnp.asarray, v)))
+
+    def exp(p, v):
+        return _tmap(np.asarray, man.exp(_tmap(jnp.asarray, p), _tmap(jnp.asarray, v)))
 
     def transport(p_from, p_to, v):  # a tangent at p_from, made tangent at p_to
         amb = man.to_ambient(_tmap(jnp.asarray, p_from), _tmap(jnp.asarray, v))
@@ -154,8 +164,10 @@ def build_cases(name):
     kp, kv = jax.random.split(jax.random.PRNGKey(3))
     points = _tmap(np.asarray, man.random_point(kp, (4,), dtype=jnp.float64))
     keys = jax.random.split(kv, 4)
-    vel = _tmap(np.asarray, jax.vmap(lambda k, p: man.random_tangent(k, p, 0.5))(
-        keys, _tmap(jnp.asarray, points)))
+    vel = _tmap(
+        np.asarray,
+        jax.vmap(lambda k, p: man.random_tangent(k, p, 0.5))(keys, _tmap(jnp.asarray, points)),
+    )
     zero = _tmap(np.zeros_like, vel)
     times = np.array([0.0, 1.0, 2.0, 3.0])
     p1, v1 = _take(points, 1), _take(vel, 1)
@@ -178,8 +190,11 @@ def build_cases(name):
     fast2 = transport(p1, p2, fast1)
     cases["many_turns"] = (times, points, _with(_with(vel, 1, fast1), 2, fast2))
     if name == "so3_quat":
-        cases["sign_flip"] = (times, _tmap(lambda q: q * np.array([1, 1, -1, 1.0])[:, None],
-                                           points), vel)
+        cases["sign_flip"] = (
+            times,
+            _tmap(lambda q: q * np.array([1, 1, -1, 1.0])[:, None], points),
+            vel,
+        )
     return cases
 
 
@@ -278,8 +293,9 @@ def reference_values(name, data, cut):
     ``cut`` (cases, 3))."""
     times, points, vel, tq = data
     out = []
-    for (ref, kind), p, v in zip(_references(name), _factor_leaves(name, points),
-                                 _factor_leaves(name, vel), strict=True):
+    for (ref, kind), p, v in zip(
+        _references(name), _factor_leaves(name, points), _factor_leaves(name, vel), strict=True
+    ):
         shape = (3, 3) if kind == "so3_quat" else p.shape[2:]
         vals = np.full((times.shape[0], 9, *shape), np.nan)
         for c in range(times.shape[0]):
@@ -294,8 +310,9 @@ def reference_values(name, data, cut):
 #: ``Spline.__call__``: knot t_i belongs to segment i at τ = 0, the last knot to the last
 #: segment at τ = 1), then the 3 interior queries of each segment
 SEGMENT = np.array([0, 1, 2, 2] + [i for i in range(3) for _ in range(3)])
-QUERY = [f"t{i}" for i in range(4)] + [f"seg{i} τ={t}" for i in range(3)
-                                        for t in ("1/4", "1/2", "3/4")]
+QUERY = [f"t{i}" for i in range(4)] + [
+    f"seg{i} τ={t}" for i in range(3) for t in ("1/4", "1/2", "3/4")
+]
 TAUS = (0.0, 0.25, 0.5, 0.75, 1.0)  # where θ is sampled: the queries of a segment
 
 
@@ -305,8 +322,10 @@ def _references(name):
     kinds = _kind(man)
     factors = man.factors if isinstance(man, Product) else (man,)
     kinds = kinds if isinstance(kinds, tuple) else (kinds,)
-    return [(Reference(k, hat=lambda v, f=f: np.asarray(f.hat(jnp.asarray(v)))), k)
-            for k, f in zip(kinds, factors, strict=True)]
+    return [
+        (Reference(k, hat=lambda v, f=f: np.asarray(f.hat(jnp.asarray(v)))), k)
+        for k, f in zip(kinds, factors, strict=True)
+    ]
 
 
 def _factor_leaves(name, tree):
@@ -353,12 +372,15 @@ def segments(name, data):
     vnorm = np.sqrt(sum(np.sum(x.reshape(n, 4, -1) ** 2, -1) for x in _leaves(vel)))
     vmax = np.maximum(vnorm[:, :-1], vnorm[:, 1:])
     theta, length, size, trans = (np.zeros((n, 3)) for _ in range(4))
-    for (ref, kind), p, v in zip(_references(name), _factor_leaves(name, points),
-                                 _factor_leaves(name, vel), strict=True):
+    for (ref, kind), p, v in zip(
+        _references(name), _factor_leaves(name, points), _factor_leaves(name, vel), strict=True
+    ):
         for c in range(n):
             for i in range(3):
-                comps = [ref.components(p[c, i], v[c, i], p[c, i + 1], v[c, i + 1], h[c, i], tau)
-                         for tau in TAUS]
+                comps = [
+                    ref.components(p[c, i], v[c, i], p[c, i + 1], v[c, i + 1], h[c, i], tau)
+                    for tau in TAUS
+                ]
                 th = max(_angle_length(kind, lt, rt)[0] for lt, rt in comps)
                 start, end = comps[0][0], comps[-1][1]  # l(0) = p_i, r(1) = p_{i+1}
                 theta[c, i] = max(theta[c, i], th)
@@ -369,9 +391,14 @@ def segments(name, data):
                     trans[c, i] = max(np.linalg.norm(x[:3, 3]) for x in pts)
     angle = h * vmax
     gap = np.maximum(np.pi - theta, 1e-300)
-    return dict(kappa=1.0 + angle + 1.0 / gap, value=1.0 + size, knot_velocity=1.0 + vmax,
-                velocity=(1.0 + 3.0 * vmax + 2.0 * length / h) * (1.0 + trans), theta=theta,
-                Theta=angle)
+    return dict(
+        kappa=1.0 + angle + 1.0 / gap,
+        value=1.0 + size,
+        knot_velocity=1.0 + vmax,
+        velocity=(1.0 + 3.0 * vmax + 2.0 * length / h) * (1.0 + trans),
+        theta=theta,
+        Theta=angle,
+    )
 
 
 def _per_query(seg):
@@ -381,8 +408,10 @@ def _per_query(seg):
 
 def _query_err(a, b, n):
     """max |a − b| per (case, query) over all point coordinates: (n, queries)."""
-    errs = [np.abs(np.asarray(x, np.float64) - y).reshape(n, x.shape[1], -1).max(-1)
-            for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b), strict=True)]
+    errs = [
+        np.abs(np.asarray(x, np.float64) - y).reshape(n, x.shape[1], -1).max(-1)
+        for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b), strict=True)
+    ]
     return np.max(np.stack(errs), 0)
 
 
@@ -398,8 +427,13 @@ EPS = {"float64": float(np.finfo(np.float64).eps), "float32": float(np.finfo(np.
 #:   float32 vs float64  2.2  (SO(4), long, seg1 τ=1/4, values; velocities 1.4, SO(4) short)
 #: (with κ and scales per case, taken from the output, until 2026-12-15: 1.6, 29.9, 10.0, 1.3
 #: and 3.5).
-C = {"knot values": 20.0, "knot velocities": 100.0, "on_manifold": 50.0, "reference": 20.0,
-     "float32": 20.0}
+C = {
+    "knot values": 20.0,
+    "knot velocities": 100.0,
+    "on_manifold": 50.0,
+    "reference": 20.0,
+    "float32": 20.0,
+}
 
 
 #: Known non-finite outputs, (manifold, dtype) -> [(function, case)]: none. The SE3 float32
@@ -447,8 +481,11 @@ def _record(name, dtype, check, ratio, names, mask=None):
 #: Both dtypes of a manifold run in one xdist worker (``--dist loadgroup``): the float32 cell
 #: also needs the float64 report (of its float32 data), the same compiled program as the float64
 #: cell's, which the worker's jit cache then compiles once.
-CELLS = [pytest.param(name, dtype, marks=pytest.mark.xdist_group(f"edge-{name}"))
-         for name in MANIFOLDS for dtype in ("float64", "float32")]
+CELLS = [
+    pytest.param(name, dtype, marks=pytest.mark.xdist_group(f"edge-{name}"))
+    for name in MANIFOLDS
+    for dtype in ("float64", "float32")
+]
 
 
 @pytest.mark.parametrize(("name", "dtype"), CELLS)
@@ -469,8 +506,14 @@ def test_edge_matrix(name, dtype, request):
 
     # 1. finite values and gradients everywhere, every function (an entry in KNOWN_NONFINITE
     # must keep failing until it is fixed, then leave the list)
-    bad = sorted({(key, names[c]) for key, tree in out.items() for leaf in jax.tree.leaves(tree)
-                  for c in np.flatnonzero(~np.isfinite(leaf).reshape(n, -1).all(1))})
+    bad = sorted(
+        {
+            (key, names[c])
+            for key, tree in out.items()
+            for leaf in jax.tree.leaves(tree)
+            for c in np.flatnonzero(~np.isfinite(leaf).reshape(n, -1).all(1))
+        }
+    )
     known = [k for k in KNOWN_NONFINITE.get((name, dtype), []) if k[0] != "tune status 3"]
     assert bad == known, f"non-finite outputs (function, case): {bad}; known: {known}"
 
@@ -484,9 +527,15 @@ def test_edge_matrix(name, dtype, request):
     before, after = out["energy"].astype(np.float64), out["tuned_energy"].astype(np.float64)
     worse = [names[c] for c in np.flatnonzero(~(after <= before))]
     if worse != KNOWN_TUNE_WORSE.get((name, dtype), []):
-        failed.append(("tune increased js.energy", [
-            (names[c], before[c], after[c], int(out["tune_steps"][c]))
-            for c in np.flatnonzero(~(after <= before))]))
+        failed.append(
+            (
+                "tune increased js.energy",
+                [
+                    (names[c], before[c], after[c], int(out["tune_steps"][c]))
+                    for c in np.flatnonzero(~(after <= before))
+                ],
+            )
+        )
     if not np.all(np.diff(out["tuned_times"], axis=-1) > 0):
         failed.append(("tuned knot times not increasing", out["tuned_times"]))
 
@@ -499,16 +548,26 @@ def test_edge_matrix(name, dtype, request):
     # the segment it is evaluated on (SEGMENT)
     knot_vals = _rotations(name, _tmap(lambda a: a[:, :4], out["value"]))
     want = _rotations(name, points)
-    bound("knot values", _ratio(_query_err(knot_vals, want, n), eps, kappa[:, :4],
-                                _per_query(geo["value"])[:, :4]), C["knot values"])
+    bound(
+        "knot values",
+        _ratio(_query_err(knot_vals, want, n), eps, kappa[:, :4], _per_query(geo["value"])[:, :4]),
+        C["knot values"],
+    )
     knot_vel = _tmap(lambda a: a[:, :4], out["velocity"])
-    bound("knot velocities", _ratio(_query_err(knot_vel, vel, n), eps, kappa[:, :4],
-                                    _per_query(geo["knot_velocity"])[:, :4]),
-          C["knot velocities"])
+    bound(
+        "knot velocities",
+        _ratio(
+            _query_err(knot_vel, vel, n), eps, kappa[:, :4], _per_query(geo["knot_velocity"])[:, :4]
+        ),
+        C["knot velocities"],
+    )
 
     # 4. on the manifold
-    err = np.asarray(jax.vmap(jax.vmap(man.point_error))(
-        _tmap(lambda a: jnp.asarray(a, jnp.float64), out["value"])))
+    err = np.asarray(
+        jax.vmap(jax.vmap(man.point_error))(
+            _tmap(lambda a: jnp.asarray(a, jnp.float64), out["value"])
+        )
+    )
     bound("on manifold", _ratio(err, eps, kappa, 1.0), C["on_manifold"])
 
     # 5. accuracy: float64 against mpmath (scale 1 + the largest reference entry on the
@@ -517,24 +576,32 @@ def test_edge_matrix(name, dtype, request):
         mpv = _tmap(np.nan_to_num, reference_values(name, data, cut_segments(name, dtype, names)))
         inner = _rotations(name, _tmap(lambda a: a[:, 4:], out["value"]))
         size = np.max(np.stack([np.abs(x).reshape(n, 3, -1).max(-1) for x in _leaves(mpv)]), 0)
-        bound("values vs mpmath", _ratio(_query_err(inner, mpv, n), eps, kappa[:, 4:],
-                                         1.0 + np.repeat(size, 3, axis=1)),
-              C["reference"], ~cut[:, 4:])
+        bound(
+            "values vs mpmath",
+            _ratio(_query_err(inner, mpv, n), eps, kappa[:, 4:], 1.0 + np.repeat(size, 3, axis=1)),
+            C["reference"],
+            ~cut[:, 4:],
+        )
     else:
         for key, scale in (("value", geo["value"]), ("velocity", geo["velocity"])):
             a, b = out[key], ref[key]
             if key == "value":
                 a, b = _rotations(name, a), _rotations(name, b)
-            bound(f"{key} vs float64", _ratio(_query_err(a, b, n), eps, kappa, _per_query(scale)),
-                  C["float32"], ~cut)
+            bound(
+                f"{key} vs float64",
+                _ratio(_query_err(a, b, n), eps, kappa, _per_query(scale)),
+                C["float32"],
+                ~cut,
+            )
 
     # 6. a quaternion sign flip between knots is the same rotation: the same curve
     if name == "so3_quat":
         g, f = names.index("generic"), names.index("sign_flip")
         rot = _rotations(name, out["value"])
         err = np.abs(rot[f] - rot[g]).reshape(1, 13, -1).max(-1)
-        bound("sign flip", _ratio(err, eps, kappa[g:g + 1], 1.0), C["knot values"])
+        bound("sign flip", _ratio(err, eps, kappa[g : g + 1], 1.0), C["knot values"])
 
     request.node.user_properties.append(
-        ("ratios", {k[2]: v for k, v in RATIOS.items() if k[:2] == (name, dtype)}))
+        ("ratios", {k[2]: v for k, v in RATIOS.items() if k[:2] == (name, dtype)})
+    )
     assert not failed, failed

@@ -135,8 +135,9 @@ def _vee_skew3(a):
 
 
 def _cross(a, b):
-    return mp.matrix([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
-                      a[0] * b[1] - a[1] * b[0]])
+    return mp.matrix(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
 
 
 def _sq(a):
@@ -202,8 +203,13 @@ def _euclidean_fields(d):
     return d[1], d[2], d[3]
 
 
-_FIELDS = {"so3": _so3_fields, "so3_quat": _so3_fields, "sphere": _sphere_fields,
-           "se3": _se3_fields, "euclidean": _euclidean_fields}
+_FIELDS = {
+    "so3": _so3_fields,
+    "so3_quat": _so3_fields,
+    "sphere": _sphere_fields,
+    "se3": _se3_fields,
+    "euclidean": _euclidean_fields,
+}
 
 
 def _np_se3_hat(xi):
@@ -330,8 +336,13 @@ def _energies(spline):
 
 def _library(name, times, points, vel):
     man, m = CASES[name]
-    spline = js.interpolate(jnp.asarray(times), jax.tree.map(jnp.asarray, points),
-                            jax.tree.map(jnp.asarray, vel), m=m, manifold=man)
+    spline = js.interpolate(
+        jnp.asarray(times),
+        jax.tree.map(jnp.asarray, points),
+        jax.tree.map(jnp.asarray, vel),
+        m=m,
+        manifold=man,
+    )
     return np.asarray(_energies(spline))
 
 
@@ -375,8 +386,11 @@ def test_reference_geometry_on_closed_form_curves():
         return mp.matrix([r * mp.cos(om * t), r * mp.sin(om * t), z])
 
     v1, v2, v3 = _sphere_fields(_derivatives(circle, _F("0.4")))
-    for got, want in ((_sq(v1), (r * om) ** 2), (_sq(v2), (r * z * om**2) ** 2),
-                      (_sq(v3), (r * z**2 * om**3) ** 2)):
+    for got, want in (
+        (_sq(v1), (r * om) ** 2),
+        (_sq(v2), (r * z * om**2) ** 2),
+        (_sq(v3), (r * z**2 * om**3) ** 2),
+    ):
         assert abs(got - want) <= REF_TOL * want
 
     xi = mp.matrix([0.4, -0.3, 0.8, 1.1, 0.5, -0.6])
@@ -435,11 +449,21 @@ def _closed_form_case(name):
         g0[:3, :3], g0[:3, 3] = rot0.as_matrix(), [0.2, -0.1, 0.4]
         g = np.stack([_np_se3_exp(t * xi) @ g0 for t in times])
         wxu = np.cross(w0, u0)
-        return (times, g, np.tile(xi, (N_KNOTS, 1)),
-                (float(xi @ xi) * length, float(wxu @ wxu) * length, 0.0), float(xi @ xi))
+        return (
+            times,
+            g,
+            np.tile(xi, (N_KNOTS, 1)),
+            (float(xi @ xi) * length, float(wxu @ wxu) * length, 0.0),
+            float(xi @ xi),
+        )
     x = np.array([0.5, 0.1, -0.3]) + times[:, None] * u0  # SO3xR3: subgroup x straight line
-    return (times, (rots, x), (wn, np.tile(u0, (N_KNOTS, 1))),
-            ((ww + float(u0 @ u0)) * length, 0.0, 0.0), ww + float(u0 @ u0))
+    return (
+        times,
+        (rots, x),
+        (wn, np.tile(u0, (N_KNOTS, 1))),
+        ((ww + float(u0 @ u0)) * length, 0.0, 0.0),
+        ww + float(u0 @ u0),
+    )
 
 
 @pytest.mark.parametrize("name", list(CASES))

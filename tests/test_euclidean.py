@@ -56,8 +56,12 @@ def test_theorem_3_1_interpolation_and_vanishing_derivatives(d, k, m, spread):
         assert knot_rel_err(got, want) <= 1e-12, j
         # from the left: segment i−1 at τ = 1 (a one-segment spline is that segment)
         for i in (1, len(times) - 1):
-            seg = js.interpolate(times[i - 1 : i + 1], points[i - 1 : i + 1],
-                                 *[dd[i - 1 : i + 1] for dd in derivs], m=m)
+            seg = js.interpolate(
+                times[i - 1 : i + 1],
+                points[i - 1 : i + 1],
+                *[dd[i - 1 : i + 1] for dd in derivs],
+                m=m,
+            )
             assert knot_rel_err(seg.derivative(times[i], j), want[i]) <= 1e-12, (i, j)
 
 
@@ -68,10 +72,12 @@ def test_eq_11_and_one_sided_limits(d, k, m):
     gamma_m = math.factorial(2 * m + 1) / math.factorial(m) ** 2 * math.factorial(m)
     jumps = []
     for i in range(1, 4):  # interior knot t_i: segment i-1 from the left, segment i from the right
-        left = js.interpolate(times[i - 1 : i + 1], points[i - 1 : i + 1],
-                              *[dd[i - 1 : i + 1] for dd in derivs], m=m)
-        right = js.interpolate(times[i : i + 2], points[i : i + 2],
-                               *[dd[i : i + 2] for dd in derivs], m=m)
+        left = js.interpolate(
+            times[i - 1 : i + 1], points[i - 1 : i + 1], *[dd[i - 1 : i + 1] for dd in derivs], m=m
+        )
+        right = js.interpolate(
+            times[i : i + 2], points[i : i + 2], *[dd[i : i + 2] for dd in derivs], m=m
+        )
         t_i = times[i]
         mid = 0.5 * (times[i - 1] + t_i)  # the one-segment spline is the full spline's segment
         np.testing.assert_array_equal(left.derivative(mid, 2), s.derivative(mid, 2))
@@ -183,8 +189,7 @@ def test_local_data_other_segments_bitwise_unchanged():
     np.testing.assert_array_equal(np.asarray(s(tq))[same], np.asarray(s2(tq))[same])
     assert not np.array_equal(np.asarray(s(tq))[~same], np.asarray(s2(tq))[~same])
     # with_frame touches only knot i's frame: O(1) data change, no cached segments.
-    np.testing.assert_array_equal(np.delete(np.asarray(s2.points), i, 0),
-                                  np.delete(points, i, 0))
+    np.testing.assert_array_equal(np.delete(np.asarray(s2.points), i, 0), np.delete(points, i, 0))
 
 
 def test_vmap_jit_and_batches():
@@ -306,9 +311,13 @@ def test_property_interpolation_conditions(seed, n, d, k, extra, spread):
     s = js.interpolate(times, points, *derivs, m=m, orders=orders)
     for j in range(m + 1):
         got = np.asarray(s.derivative(times, j))
-        want = points if j == 0 else np.stack(
-            [derivs[j - 1][i] if j <= orders[i] else np.zeros(d) for i in range(n)]
-        ) if j <= k else np.zeros_like(points)
+        want = (
+            points
+            if j == 0
+            else np.stack([derivs[j - 1][i] if j <= orders[i] else np.zeros(d) for i in range(n)])
+            if j <= k
+            else np.zeros_like(points)
+        )
         assert knot_rel_err(got, want) <= 1e-12, (j, knot_rel_err(got, want))
 
 
@@ -320,11 +329,13 @@ def test_validate_names_the_batch_element_and_knot_under_jit_and_vmap():
 
     def f(times, points, vel):
         return js.validate(js.interpolate(times, points, vel, m=2, manifold=Sphere(2)))(
-            jnp.array([0.5, 1.5]))
+            jnp.array([0.5, 1.5])
+        )
 
     good = jnp.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
-    times = jnp.array([[0.0, 1.0, 2.0], [0.0, 2.0, 1.0], [0.0, 1.0, 2.0], [0.0, 1.0, 2.0],
-                       [0.0, 1.0, 2.0]])
+    times = jnp.array(
+        [[0.0, 1.0, 2.0], [0.0, 2.0, 1.0], [0.0, 1.0, 2.0], [0.0, 1.0, 2.0], [0.0, 1.0, 2.0]]
+    )
     points = jnp.stack([good, good, good.at[1, 1].set(2.0), good, good.at[2, 2].set(jnp.nan)])
     vel = jnp.zeros((5, 3, 3)).at[3, 0, 0].set(1.0)  # not tangent at (1, 0, 0)
     err, out = jax.jit(jax.vmap(checkify.checkify(f)))(times, points, vel)
@@ -337,8 +348,11 @@ def test_validate_names_the_batch_element_and_knot_under_jit_and_vmap():
     # checkify of vmap (batched knots, evaluation inside) also works: the first failure
     err, _ = checkify.checkify(jax.jit(jax.vmap(f)))(times, points, vel)
     assert err.get().startswith("`times` must be strictly increasing (knot 2)"), err.get()
+
     # a rotation that is not one, on SO3, under jit
-    g = lambda p: js.validate(js.interpolate(jnp.array([0.0, 1.0]), p, jnp.zeros((2, 3)),  # noqa: E731
-                                             manifold=SO3())).points
+    def g(p):
+        spline = js.interpolate(jnp.array([0.0, 1.0]), p, jnp.zeros((2, 3)), manifold=SO3())
+        return js.validate(spline).points
+
     err, _ = checkify.checkify(jax.jit(g))(jnp.stack([jnp.eye(3), 1.01 * jnp.eye(3)]))
     assert "`points` must lie on SO3" in err.get() and "(knot 1)" in err.get()

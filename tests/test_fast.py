@@ -123,9 +123,12 @@ def factor_reference(man, points, derivs, m, seg):
     p = np.asarray(points, np.float64)
     d = [np.asarray(x, np.float64) for x in derivs]
     if isinstance(man, Euclidean):
+
         def comp(j, dt):
-            return p[j] + sum(dt[:, None] ** (q + 1) / math.factorial(q + 1) * x[j]
-                              for q, x in enumerate(d))
+            return p[j] + sum(
+                dt[:, None] ** (q + 1) / math.factorial(q + 1) * x[j] for q, x in enumerate(d)
+            )
+
         left, right = comp(i, dt0), comp(i + 1, dt1)
         return (1 - phi[:, None]) * left + phi[:, None] * right
     if isinstance(man, Sphere):
@@ -163,8 +166,10 @@ def independent(spline, t):
     man, m = spline.manifold, spline.m
     if isinstance(man, Product):
         derivs = list(zip(*spline.derivatives, strict=True))
-        out = tuple(factor_reference(f, p, d, m, seg)
-                    for f, p, d in zip(man.factors, spline.points, derivs, strict=True))
+        out = tuple(
+            factor_reference(f, p, d, m, seg)
+            for f, p, d in zip(man.factors, spline.points, derivs, strict=True)
+        )
     else:
         out = factor_reference(man, spline.points, spline.derivatives, m, seg)
     return jax.tree.map(lambda x: x.reshape(*shape, *x.shape[1:]), out)
@@ -196,10 +201,14 @@ def test_segment_index_equals_searchsorted(kind, dtype):
         times = times.astype(dtype)
         if np.any(np.diff(times) <= 0):
             continue
-        t = np.concatenate([
-            queries(rng, times), np.nextafter(times, np.inf), np.nextafter(times, -np.inf),
-            [np.inf, -np.inf],
-        ]).astype(dtype)
+        t = np.concatenate(
+            [
+                queries(rng, times),
+                np.nextafter(times, np.inf),
+                np.nextafter(times, -np.inf),
+                [np.inf, -np.inf],
+            ]
+        ).astype(dtype)
         want = np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 2)
         got = np.asarray(jax.jit(segment_index)(jnp.asarray(times), jnp.asarray(t)))
         np.testing.assert_array_equal(got, want)
@@ -219,8 +228,13 @@ def test_segment_index_shapes_vmap_and_grad():
 
 def test_vectorised_sincos_and_atan2_ratio():
     rng = np.random.default_rng(11)
-    x = np.concatenate([rng.uniform(-20, 20, 20000), np.linspace(-1e5, 1e5, 2001),
-                        [0.0, 1e-300, -1e-300, np.pi / 4, np.pi / 2, np.pi, 3e6]])
+    x = np.concatenate(
+        [
+            rng.uniform(-20, 20, 20000),
+            np.linspace(-1e5, 1e5, 2001),
+            [0.0, 1e-300, -1e-300, np.pi / 4, np.pi / 2, np.pi, 3e6],
+        ]
+    )
     s, c = jax.jit(_numerics.sincos)(jnp.asarray(x))
     assert np.max(np.abs(np.asarray(s) - np.sin(x))) <= 4.5e-16  # ~2 ulp of 1
     assert np.max(np.abs(np.asarray(c) - np.cos(x))) <= 4.5e-16
@@ -241,8 +255,13 @@ def test_vectorised_kernels_float32_and_atan():
     relative in both dtypes (measured 1.0 and 0.70), with the derivative 1/(1 + t²)."""
     rng = np.random.default_rng(12)
     eps32 = float(np.finfo(np.float32).eps)
-    x = np.concatenate([rng.uniform(-4, 4, 20000), rng.uniform(-6000, 6000, 20000),
-                        [0.0, 1e-30, np.pi / 4, np.pi / 2, np.pi]]).astype(np.float32)
+    x = np.concatenate(
+        [
+            rng.uniform(-4, 4, 20000),
+            rng.uniform(-6000, 6000, 20000),
+            [0.0, 1e-30, np.pi / 4, np.pi / 2, np.pi],
+        ]
+    ).astype(np.float32)
     s, c = jax.jit(_numerics.sincos)(jnp.asarray(x))
     assert s.dtype == jnp.float32
     x64 = x.astype(np.float64)
@@ -275,8 +294,7 @@ def test_euclidean_fast_matches_engine(d, k, m, extrapolate):
 @pytest.mark.parametrize("convention", ["spatial", "body"])
 @pytest.mark.parametrize("k,m", [(1, 1), (1, 2), (2, 3), (1, 4)])
 def test_so3_fast_matches_engine(representation, convention, k, m):
-    s, rng = so3_spline(k + 7 * m, k=k, m=m, representation=representation,
-                        convention=convention)
+    s, rng = so3_spline(k + 7 * m, k=k, m=m, representation=representation, convention=convention)
     t = queries(rng, np.asarray(s.times), outside=False)
     want = independent(s, t)  # k = 2 (m = 3): A = dt ξ + dt² ξ'/2 ∓ dt³ ξ × ξ'/12
     assert ref_err(s(t), want, s.manifold) < INDEP
@@ -294,7 +312,8 @@ def test_sphere_and_product_chunked():
     sphere = Sphere(2)
     p = sphere.random_point(jax.random.key(0), (n,))
     v = jax.vmap(lambda key, x: sphere.random_tangent(key, x, 0.5))(
-        jax.random.split(jax.random.key(1), n), p)
+        jax.random.split(jax.random.key(1), n), p
+    )
     s = js.interpolate(times, p, v, m=3, manifold=sphere)
     t = queries(rng, times)  # half a segment beyond the ends included
     assert rel_err(s(t), independent(s, t)) < INDEP_OUT
@@ -335,6 +354,7 @@ def test_gradients_match_engine():
         def f(times, points, vel):
             sp = s.replace(times=times, points=points, velocities=vel)
             return jnp.sum(jnp.sin(fn(sp, t)))
+
         return jax.grad(f, argnums=(0, 1, 2))(s.times, s.points, s.velocities)
 
     want = loss(reference)
@@ -373,7 +393,8 @@ def test_sample_uniform_matches_engine(maker, endpoint):
         sphere = Sphere(3)
         p = sphere.random_point(jax.random.key(4), (5,))
         v = jax.vmap(lambda key, x: sphere.random_tangent(key, x, 0.5))(
-            jax.random.split(jax.random.key(5), 5), p)
+            jax.random.split(jax.random.key(5), 5), p
+        )
         s = js.interpolate(jnp.arange(5.0) ** 1.5, p, v, m=2, manifold=sphere)
     else:
         s, _ = so3_spline(3, n=7, representation="quaternion" if maker == "so3q" else "matrix")

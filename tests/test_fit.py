@@ -20,8 +20,10 @@ jax.config.update("jax_enable_x64", True)
 
 
 def _max_err(a, b):
-    return max(float(jnp.max(jnp.abs(x - y))) for x, y in
-               zip(jax.tree.leaves(a), jax.tree.leaves(b), strict=True))
+    return max(
+        float(jnp.max(jnp.abs(x - y)))
+        for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b), strict=True)
+    )
 
 
 @pytest.mark.parametrize("name", ["R3", "SO3_quat"])
@@ -33,8 +35,7 @@ def test_recovers_the_frames_of_its_own_samples(name):
     ys = s(tq)
     if name == "SO3_quat":
         ys = ys * jnp.where(jnp.arange(150) % 7 == 3, -1.0, 1.0)[:, None]
-    f, info = js.fit(tq, ys, times, manifold=man, smoothness=0.0, steps=3000, rtol=1e-13,
-                     info=True)
+    f, info = js.fit(tq, ys, times, manifold=man, smoothness=0.0, steps=3000, rtol=1e-13, info=True)
     want_points = s.points
     got_points = f.points
     if name == "SO3_quat":  # ± q
@@ -76,13 +77,37 @@ def test_cli_fit(tmp_path, capsys):
         for i in range(t.size):
             f.write(f"{t[i]:.6f} {x[i, 0]:.6f} {x[i, 1]:.6f} {x[i, 2]:.6f} 0 0 0 1\n")
     out = tmp_path / "fitted.txt"
-    assert cli.main(["fit", str(tmp_path / "noisy.txt"), "--knot-spacing", "0.5", "--steps",
-                     "100", "--out", str(out)]) == 0
+    assert (
+        cli.main(
+            [
+                "fit",
+                str(tmp_path / "noisy.txt"),
+                "--knot-spacing",
+                "0.5",
+                "--steps",
+                "100",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     assert "RMS residual" in capsys.readouterr().out
     back = read_trajectory(out)
     np.testing.assert_allclose(back.times, t, atol=1e-6)
     clean = np.asarray(_smooth_curve(jnp.asarray(t)))
     assert float(np.sqrt(np.mean((back.points[1] - clean) ** 2))) < 0.002  # σ
-    assert cli.main(["fit", str(tmp_path / "noisy.txt"), "--knot-spacing", "-1", "--out",
-                     str(tmp_path / "x.txt")]) == 2
+    assert (
+        cli.main(
+            [
+                "fit",
+                str(tmp_path / "noisy.txt"),
+                "--knot-spacing",
+                "-1",
+                "--out",
+                str(tmp_path / "x.txt"),
+            ]
+        )
+        == 2
+    )
     assert not (tmp_path / "x.txt").exists()

@@ -28,8 +28,9 @@ def _same(a, b):
 
 
 def test_lists_in_r_d_equal_arrays_bitwise():
-    want = js.interpolate(jnp.asarray(TIMES, float), jnp.asarray(POINTS, float),
-                          jnp.asarray(VELOCITIES, float), m=2)
+    want = js.interpolate(
+        jnp.asarray(TIMES, float), jnp.asarray(POINTS, float), jnp.asarray(VELOCITIES, float), m=2
+    )
     for got in (
         js.interpolate(TIMES, POINTS, VELOCITIES, m=2),  # nested lists of ints
         js.interpolate(tuple(TIMES), np.array(POINTS), np.array(VELOCITIES, np.int32), m=2),
@@ -69,17 +70,23 @@ def test_lists_on_manifolds_and_products():
     quat = SO3(representation="quaternion")
     sq = js.interpolate([0, 1], [[1, 0, 0, 0], [0, 1, 0, 0]], omega, manifold=quat)
     assert sq.points.shape == (2, 4)
-    sphere = js.interpolate([0, 1], [[1, 0, 0], [0, 1, 0]], [[0, 1, 0], [-1, 0, 0]],
-                            manifold=Sphere(2))
+    sphere = js.interpolate(
+        [0, 1], [[1, 0, 0], [0, 1, 0]], [[0, 1, 0], [-1, 0, 0]], manifold=Sphere(2)
+    )
     np.testing.assert_allclose(sphere(0.5), [np.sqrt(0.5), np.sqrt(0.5), 0], atol=1e-15)
     prod = Product(quat, Euclidean(3))
     pts = ([[1, 0, 0, 0], [0, 1, 0, 0]], [[0, 0, 0], [1, 2, 3]])
     vel = (omega, [[1, 0, 0], [1, 0, 0]])
-    want = js.interpolate(jnp.asarray([0.0, 1.0]),
-                          tuple(jnp.asarray(p, float) for p in pts),
-                          tuple(jnp.asarray(v, float) for v in vel), manifold=prod)
-    for got in (js.interpolate([0, 1], pts, vel, manifold=prod),
-                js.interpolate([0, 1], list(pts), list(vel), manifold=prod)):
+    want = js.interpolate(
+        jnp.asarray([0.0, 1.0]),
+        tuple(jnp.asarray(p, float) for p in pts),
+        tuple(jnp.asarray(v, float) for v in vel),
+        manifold=prod,
+    )
+    for got in (
+        js.interpolate([0, 1], pts, vel, manifold=prod),
+        js.interpolate([0, 1], list(pts), list(vel), manifold=prod),
+    ):
         _same(got.points, want.points)
         _same(got(QUERIES), want(jnp.asarray(QUERIES)))
     d = js.estimate_derivatives([0, 1, 2], [eye, rot, eye], SO3())
@@ -90,8 +97,9 @@ def test_fit_takes_lists():
     times = [0, 0.5, 1, 1.5, 2]
     samples = [[0, 0], [0.5, 0.6], [1, 1], [1.5, 0.4], [2, 0]]
     got = js.fit(times, samples, [0, 1, 2], m=2, steps=20)
-    want = js.fit(np.asarray(times, float), np.asarray(samples, float), np.array([0.0, 1, 2]),
-                  m=2, steps=20)
+    want = js.fit(
+        np.asarray(times, float), np.asarray(samples, float), np.array([0.0, 1, 2]), m=2, steps=20
+    )
     _same(got.points, want.points)
 
 

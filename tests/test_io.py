@@ -38,8 +38,13 @@ def test_estimates_exact_on_polynomials(order):
     coef = rng.normal(size=(degree + 1, 2))
     t = TIMES
     p = sum(coef[a] * t[:, None] ** a for a in range(degree + 1))
-    want = [sum(coef[a] * np.prod(np.arange(a - j + 1, a + 1)) * t[:, None] ** (a - j)
-                for a in range(j, degree + 1)) for j in range(1, order + 1)]
+    want = [
+        sum(
+            coef[a] * np.prod(np.arange(a - j + 1, a + 1)) * t[:, None] ** (a - j)
+            for a in range(j, degree + 1)
+        )
+        for j in range(1, order + 1)
+    ]
     got = js.estimate_derivatives(jnp.asarray(t), jnp.asarray(p), order=order)
     for g, w in zip(got, want, strict=True):
         np.testing.assert_allclose(np.asarray(g), w, rtol=0, atol=1e-12 * max(1, np.abs(w).max()))
@@ -48,6 +53,7 @@ def test_estimates_exact_on_polynomials(order):
 def _lie_reference(so3, c3, base, at):
     """ξ, ξ', ξ'' at t = 0 of R(t) = Exp(c(t)) base (spatial) or base Exp(c(t)) (body), c(t) =
     c3 @ (t, t², t³), by nested jvp of the velocity's definition."""
+
     def rot(t):
         e = so3.group_exp(c3 @ jnp.stack([t, t**2, t**3]))
         return e @ base if so3.convention == "spatial" else base @ e
@@ -100,8 +106,10 @@ def _write_tum(path, t, q, x):
     with open(path, "w") as f:
         f.write("# timestamp tx ty tz qx qy qz qw\n")
         for i in range(len(t)):
-            f.write(f"{t[i]:.6f} {x[i, 0]:.6f} {x[i, 1]:.6f} {x[i, 2]:.6f} "
-                    f"{q[i, 1]:.6f} {q[i, 2]:.6f} {q[i, 3]:.6f} {q[i, 0]:.6f}\n")
+            f.write(
+                f"{t[i]:.6f} {x[i, 0]:.6f} {x[i, 1]:.6f} {x[i, 2]:.6f} "
+                f"{q[i, 1]:.6f} {q[i, 2]:.6f} {q[i, 3]:.6f} {q[i, 0]:.6f}\n"
+            )
 
 
 def test_tum_sign_flip_is_no_spin(tmp_path):
@@ -115,15 +123,28 @@ def test_tum_sign_flip_is_no_spin(tmp_path):
     angles = []
     for fr in (frames, frames_q):
         fr, _ = js.io.complete_derivatives(fr)
-        s = js.interpolate(jnp.asarray(fr.times), jax.tree.map(jnp.asarray, fr.points),
-                           *[jax.tree.map(jnp.asarray, d) for d in fr.derivatives], m=2,
-                           manifold=fr.manifold)
+        s = js.interpolate(
+            jnp.asarray(fr.times),
+            jax.tree.map(jnp.asarray, fr.points),
+            *[jax.tree.map(jnp.asarray, d) for d in fr.derivatives],
+            m=2,
+            manifold=fr.manifold,
+        )
         rot = s(jnp.asarray(tq))[0]
         rot = rot if rot.shape[-1] == 3 else js.SO3(representation="quaternion").to_matrix(rot)
         angles.append(np.asarray(rot))
     np.testing.assert_allclose(angles[0], angles[1], atol=1e-12)
-    step = np.arccos(np.clip((np.trace(np.einsum("nij,nkj->nik", angles[0][1:], angles[0][:-1]),
-                                       axis1=1, axis2=2) - 1) / 2, -1, 1))
+    step = np.arccos(
+        np.clip(
+            (
+                np.trace(np.einsum("nij,nkj->nik", angles[0][1:], angles[0][:-1]), axis1=1, axis2=2)
+                - 1
+            )
+            / 2,
+            -1,
+            1,
+        )
+    )
     assert step.max() < 0.05  # 200 samples over 2.2 s at < 1 rad/s: no spin at the flip
 
 
@@ -159,12 +180,15 @@ def test_euroc_velocities_become_the_position_velocity(tmp_path):
     v = np.cos(t - t[0])[:, None] * np.array([1.0, -0.5, 0.25])
     ns = [int(round(a * 1e9)) for a in t]
     with open(tmp_path / "gt.csv", "w") as f:
-        f.write("#timestamp, p_RS_R_x [m], p_RS_R_y [m], p_RS_R_z [m], q_RS_w [], q_RS_x [], "
-                "q_RS_y [], q_RS_z [], v_RS_R_x [m s^-1], v_RS_R_y [m s^-1], v_RS_R_z [m s^-1], "
-                "b_w_RS_S_x [rad s^-1]\n")
+        f.write(
+            "#timestamp, p_RS_R_x [m], p_RS_R_y [m], p_RS_R_z [m], q_RS_w [], q_RS_x [], "
+            "q_RS_y [], q_RS_z [], v_RS_R_x [m s^-1], v_RS_R_y [m s^-1], v_RS_R_z [m s^-1], "
+            "b_w_RS_S_x [rad s^-1]\n"
+        )
         for i in range(len(t)):
-            f.write(",".join([str(ns[i])] + [repr(float(a)) for a in (*x[i], *q[i], *v[i])])
-                    + ",0.0\n")
+            f.write(
+                ",".join([str(ns[i])] + [repr(float(a)) for a in (*x[i], *q[i], *v[i])]) + ",0.0\n"
+            )
     for manifold in ("so3xr3", "se3"):
         frames = read_trajectory(tmp_path / "gt.csv", manifold=manifold)
         np.testing.assert_array_equal(frames.linear_velocities, v)
@@ -213,16 +237,44 @@ def test_cli_sample_at_other_timestamps(tmp_path, capsys):
     at = t[0] + np.array([0.05, 0.5, 1.0, 2.1])
     np.savetxt(tmp_path / "at.txt", at, fmt="%.6f")
     out = tmp_path / "o.txt"
-    assert cli.main(["sample", str(tmp_path / "a.txt"), "--at", str(tmp_path / "at.txt"),
-                     "--out", str(out)]) == 0
+    assert (
+        cli.main(
+            ["sample", str(tmp_path / "a.txt"), "--at", str(tmp_path / "at.txt"), "--out", str(out)]
+        )
+        == 0
+    )
     assert "central differences" in capsys.readouterr().err
     back = read_trajectory(out)
     np.testing.assert_allclose(back.times, read_times(tmp_path / "at.txt"), rtol=0, atol=0)
-    assert cli.main(["sample", str(tmp_path / "a.txt"), "--at", f"{t[0] - 1:.6f}",
-                     "--out", str(tmp_path / "x.txt")]) == 2
+    assert (
+        cli.main(
+            [
+                "sample",
+                str(tmp_path / "a.txt"),
+                "--at",
+                f"{t[0] - 1:.6f}",
+                "--out",
+                str(tmp_path / "x.txt"),
+            ]
+        )
+        == 2
+    )
     assert "outside the knots" in capsys.readouterr().err
-    assert cli.main(["sample", str(tmp_path / "a.txt"), "--num", "3", "--derivatives", "1",
-                     "--out", str(tmp_path / "x.txt")]) == 2
+    assert (
+        cli.main(
+            [
+                "sample",
+                str(tmp_path / "a.txt"),
+                "--num",
+                "3",
+                "--derivatives",
+                "1",
+                "--out",
+                str(tmp_path / "x.txt"),
+            ]
+        )
+        == 2
+    )
     assert "poses only" in capsys.readouterr().err
 
 
@@ -240,8 +292,13 @@ def test_rounded_points_are_projected(name):
     err = jax.vmap(man.point_error)(s.points)
     assert float(jnp.max(err)) <= 1e-13
     # within 1e-5 of the rounded data, and exact points are kept bit for bit
-    assert max(float(jnp.max(jnp.abs(a - b))) for a, b in
-               zip(jax.tree.leaves(s.points), jax.tree.leaves(rounded), strict=True)) <= 1e-5
+    assert (
+        max(
+            float(jnp.max(jnp.abs(a - b)))
+            for a, b in zip(jax.tree.leaves(s.points), jax.tree.leaves(rounded), strict=True)
+        )
+        <= 1e-5
+    )
     exact = js.interpolate(times, points, *derivs, m=2, manifold=man)
     for a, b in zip(jax.tree.leaves(exact.points), jax.tree.leaves(points), strict=True):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))

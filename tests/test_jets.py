@@ -94,11 +94,13 @@ def _edge_splines():
     north, south = jnp.array([0.0, 0.0, 1.0]), jnp.array([1e-8, 0.0, -1.0])
     south = south / jnp.linalg.norm(south)
     return {
-        "SO3 identical frames, zero velocity": js.interpolate(times, ident, zero, m=3,
-                                                              manifold=so3),
+        "SO3 identical frames, zero velocity": js.interpolate(
+            times, ident, zero, m=3, manifold=so3
+        ),
         "SO3 rotation by ~pi": js.interpolate(times, near_pi, zero, m=3, manifold=so3),
-        "S2 near-antipodal": js.interpolate(times, jnp.stack([north, south, north]),
-                                            jnp.zeros((3, 3)), m=3, manifold=s2),
+        "S2 near-antipodal": js.interpolate(
+            times, jnp.stack([north, south, north]), jnp.zeros((3, 3)), m=3, manifold=s2
+        ),
     }
 
 
@@ -130,8 +132,7 @@ def _closed_form_next(man, s, t, j):
 @jax.jit
 def _covariant_pairs(s, t):
     man = s.manifold
-    return [(s.covariant_derivative(t, j + 1), _closed_form_next(man, s, t, j))
-            for j in (1, 2)]
+    return [(s.covariant_derivative(t, j + 1), _closed_form_next(man, s, t, j)) for j in (1, 2)]
 
 
 @pytest.mark.parametrize("name", ["R3", "SO3", "SO3_quat_body", "S2"])
@@ -188,8 +189,7 @@ def test_jerk_energy_gradient_matches_finite_differences():
     dt = jnp.asarray(rng.normal(size=s.times.shape)) * 1e-2
 
     def f(eps):
-        return js.energy(s.replace(velocities=s.velocities + eps * dv,
-                                   times=s.times + eps * dt), 3)
+        return js.energy(s.replace(velocities=s.velocities + eps * dv, times=s.times + eps * dt), 3)
 
     grad = jax.jit(jax.grad(lambda sp: js.energy(sp, 3)))(s)
     analytic = float(jnp.sum(grad.velocities * dv) + jnp.sum(grad.times * dt))
@@ -276,8 +276,7 @@ def test_stacked_series_rules_equal_jet():
     from jaxspline._series import taylor
 
     series = [1.0, 0.3, -0.2, 0.1]
-    (want0, want), (got0, got) = (f(_every_rule, (0.37,), (series,))
-                                  for f in (jet.jet, taylor))
+    (want0, want), (got0, got) = (f(_every_rule, (0.37,), (series,)) for f in (jet.jet, taylor))
     assert_close(got0, want0, 1e-12)
     for a, b in zip(got, want, strict=True):
         for x, y in zip(a, b, strict=True):

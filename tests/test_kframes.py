@@ -39,8 +39,15 @@ jax.config.update("jax_enable_x64", True)
 
 # (manifold, k, m): every group, both conventions, both SO3 representations and a product;
 # k = 2 and 3 with per-knot orders 0..k; m up to 5 (one compiled program per case).
-CASES = [("SO3", 2, 3), ("SO3", 3, 5), ("SO3_quat", 3, 4), ("SO3_body", 3, 4), ("SE3", 3, 4),
-         ("SE3_body", 2, 3), ("SO3xR3", 3, 3)]
+CASES = [
+    ("SO3", 2, 3),
+    ("SO3", 3, 5),
+    ("SO3_quat", 3, 4),
+    ("SO3_body", 3, 4),
+    ("SE3", 3, 4),
+    ("SE3_body", 2, 3),
+    ("SO3xR3", 3, 3),
+]
 
 
 def _leaves(x):
@@ -87,8 +94,14 @@ def test_prescribed_derivatives_met_at_every_knot(name, k, m):
     # segment; one compiled program for all i)
     cut = lambda x, i: jax.tree.map(lambda a: a[i - 1 : i + 1], x)  # noqa: E731
     for i in range(1, n - 1):
-        seg = js.interpolate(times[i - 1 : i + 1], cut(points, i), *[cut(d, i) for d in derivs],
-                             m=m, manifold=man, orders=orders[i - 1 : i + 1])
+        seg = js.interpolate(
+            times[i - 1 : i + 1],
+            cut(points, i),
+            *[cut(d, i) for d in derivs],
+            m=m,
+            manifold=man,
+            orders=orders[i - 1 : i + 1],
+        )
         left = _velocity_jet(seg, times[i : i + 1], m)
         for q in range(m):
             w = jax.tree.map(lambda x, i=i: x[i : i + 1], want(q))
@@ -143,7 +156,8 @@ def test_against_nested_forward_mode(name):
     got = _velocity_jet(s, t[None], m)
     for q in range(m):
         assert float(jnp.max(jnp.abs(got[q][0] - ref[q]))) <= 1e-10 * max(
-            1.0, float(jnp.max(jnp.abs(ref[q])))), q
+            1.0, float(jnp.max(jnp.abs(ref[q])))
+        ), q
 
 
 @pytest.mark.parametrize("convention", ["spatial", "body"])
@@ -154,8 +168,7 @@ def test_magnus_coefficients_closed_forms(convention):
     a = man.magnus_coefficients(tuple(w))
     c = [math.factorial(n + 1) * np.asarray(x) for n, x in enumerate(a)]
     sgn = 1.0 if convention == "spatial" else -1.0
-    want = [w[0], w[1], w[2] - sgn * 0.5 * np.cross(w[0], w[1]),
-            w[3] - sgn * np.cross(w[0], w[2])]
+    want = [w[0], w[1], w[2] - sgn * 0.5 * np.cross(w[0], w[1]), w[3] - sgn * np.cross(w[0], w[2])]
     for n in range(4):
         np.testing.assert_allclose(c[n], want[n], atol=1e-14, rtol=0)
     # the generic hat/vee bracket (SO(d), and the default of every group) is the cross product
@@ -168,8 +181,9 @@ def test_low_orders_keep_their_components():
     man = SO3()
     times, points, derivs = random_frames(man, 11, 3, 2)
     t = jnp.linspace(times[0], times[-1], 9)
-    one = [js.interpolate(times, points, derivs[0], m=m, manifold=man).components(t)
-           for m in (1, 2, 4)]
+    one = [
+        js.interpolate(times, points, derivs[0], m=m, manifold=man).components(t) for m in (1, 2, 4)
+    ]
     for other in one[1:]:
         np.testing.assert_array_equal(np.asarray(one[0][0]), np.asarray(other[0]))
     s = js.interpolate(times, points, *derivs, m=2, manifold=man)
@@ -177,7 +191,10 @@ def test_low_orders_keep_their_components():
     dt = jnp.asarray(0.3)
     np.testing.assert_allclose(  # the same formula, up to the order of the additions
         np.asarray(man.component(p, (v, acc), dt)),
-        np.asarray(man.exp(p, dt * v + 0.5 * dt * dt * acc)), atol=1e-15, rtol=0)
+        np.asarray(man.exp(p, dt * v + 0.5 * dt * dt * acc)),
+        atol=1e-15,
+        rtol=0,
+    )
     assert s.k == 2
 
 
@@ -188,8 +205,10 @@ def _edge_frames(dtype):
     near_pi = jax.vmap(so3.group_exp)(jnp.stack([0 * axis, (np.pi - 1e-9) * axis, 0 * axis]))
     ident = jnp.broadcast_to(jnp.eye(3, dtype=dtype), (3, 3, 3))
     zero = jnp.zeros((3, 3), dtype)
-    return {"identical frames, zero data": (times, ident, zero),
-            "rotation by ~pi": (times, near_pi.astype(dtype), zero)}
+    return {
+        "identical frames, zero data": (times, ident, zero),
+        "rotation by ~pi": (times, near_pi.astype(dtype), zero),
+    }
 
 
 @pytest.mark.parametrize("dtype", [jnp.float64, jnp.float32])
@@ -228,8 +247,9 @@ def test_velocity_jet_is_velocity_derivative():
     t = jnp.linspace(times[0], times[-1], 9)
     jet = s.velocity_jet(t, 2)
     for q in range(3):
-        np.testing.assert_allclose(np.asarray(jet[q]), np.asarray(s.velocity_derivative(t, q)),
-                                   rtol=0, atol=1e-12)
+        np.testing.assert_allclose(
+            np.asarray(jet[q]), np.asarray(s.velocity_derivative(t, q)), rtol=0, atol=1e-12
+        )
 
 
 # --- spheres (issue 13, item 2): ambient data, normal parts from |s| = 1 ---------------------
@@ -262,16 +282,27 @@ def _sphere_want(points, derivs, orders, m):
     points = np.asarray(points)
     rows = []
     for i, p in enumerate(points):
-        xs = [np.asarray(derivs[j][i]) if j < orders[i] else np.zeros_like(p)
-              for j in range(m)] if len(derivs) > 0 else []
+        xs = (
+            [np.asarray(derivs[j][i]) if j < orders[i] else np.zeros_like(p) for j in range(m)]
+            if len(derivs) > 0
+            else []
+        )
         rows.append(_completed(p, xs))
     return np.asarray(rows)
 
 
 def _euclidean_want(derivs, orders, m):
-    return np.asarray([[np.asarray(derivs[j][i]) if j < min(orders[i], len(derivs)) else
-                        np.zeros_like(np.asarray(derivs[0][i])) for j in range(m)]
-                       for i in range(len(orders))])
+    return np.asarray(
+        [
+            [
+                np.asarray(derivs[j][i])
+                if j < min(orders[i], len(derivs))
+                else np.zeros_like(np.asarray(derivs[0][i]))
+                for j in range(m)
+            ]
+            for i in range(len(orders))
+        ]
+    )
 
 
 @pytest.mark.parametrize("name,k,m", SPHERE_CASES)
@@ -298,8 +329,14 @@ def test_sphere_prescribed_derivatives_met_at_every_knot(name, k, m):
     check(s, times, slice(None))  # from the right (the last knot from the left)
     cut = lambda x, i: jax.tree.map(lambda a: a[i - 1 : i + 1], x)  # noqa: E731
     for i in range(1, n - 1):  # from the left: segment i − 1 at τ = 1
-        seg = js.interpolate(times[i - 1 : i + 1], cut(points, i), *[cut(d, i) for d in derivs],
-                             m=m, manifold=man, orders=orders[i - 1 : i + 1])
+        seg = js.interpolate(
+            times[i - 1 : i + 1],
+            cut(points, i),
+            *[cut(d, i) for d in derivs],
+            m=m,
+            manifold=man,
+            orders=orders[i - 1 : i + 1],
+        )
         check(seg, times[i : i + 1], slice(i, i + 1))
     dense = jnp.linspace(times[0], times[-1], 41)
     on = s(dense)[0] if product else s(dense)
@@ -337,8 +374,9 @@ def test_sphere_normal_parts_completed_or_rejected():
     t = jnp.linspace(times[0], times[-1], 17)
     tangential = js.interpolate(times, points, *derivs, m=2, manifold=man)
     completed = js.interpolate(times, points, derivs[0], full, m=2, manifold=man)
-    np.testing.assert_allclose(np.asarray(completed(t)), np.asarray(tangential(t)),
-                               atol=1e-15, rtol=0)
+    np.testing.assert_allclose(
+        np.asarray(completed(t)), np.asarray(tangential(t)), atol=1e-15, rtol=0
+    )
     normal = -np.sum(np.asarray(derivs[0]) ** 2, axis=1)  # p·x_2 = −|v|²
     np.testing.assert_allclose(np.sum(np.asarray(full * points), axis=1), normal, atol=1e-14)
     bad = full.at[2].add(0.2 * points[2])  # knot 2: a normal part |s| = 1 does not allow
@@ -357,8 +395,9 @@ def test_sphere_covariant_convention():
     sq = np.sum(v * v, axis=1, keepdims=True)
     x2 = dv - sq * p
     x3 = d2v - sq * v - 3.0 * np.sum(v * dv, axis=1, keepdims=True) * p
-    ambient = js.interpolate(times, points, derivs[0], jnp.asarray(x2), jnp.asarray(x3), m=3,
-                             manifold=amb)
+    ambient = js.interpolate(
+        times, points, derivs[0], jnp.asarray(x2), jnp.asarray(x3), m=3, manifold=amb
+    )
     t = jnp.linspace(times[0], times[-1], 17)
     np.testing.assert_allclose(np.asarray(s(t)), np.asarray(ambient(t)), atol=1e-14, rtol=0)
     with pytest.raises(ValueError, match="up to order 3"):
@@ -368,6 +407,7 @@ def test_sphere_covariant_convention():
 def test_sphere_estimated_derivatives_converge():
     """estimate_derivatives(order=3) on a sphere curve with known derivatives: the tangential
     parts of the ambient data at interior knots, and in the covariant convention D ṡ."""
+
     def curve(x):
         a = 0.3 * x + 0.2 * x**2
         return jnp.stack([jnp.cos(x) * jnp.cos(a), jnp.sin(x) * jnp.cos(a), jnp.sin(a)])
@@ -402,8 +442,10 @@ def test_sphere_edge_inputs_finite(dtype):
     man = MANIFOLDS["S2"]
     times = jnp.array([0.0, 0.7, 1.5], dtype)
     e = jnp.array([1.0, 0.0, 0.0], dtype)
-    cases = {"identical points": jnp.stack([e, e, e]),
-             "antipodal neighbours": jnp.stack([e, -e, e])}
+    cases = {
+        "identical points": jnp.stack([e, e, e]),
+        "antipodal neighbours": jnp.stack([e, -e, e]),
+    }
 
     @jax.jit
     def loss(derivs, times, points):
@@ -413,8 +455,10 @@ def test_sphere_edge_inputs_finite(dtype):
 
     zero = jnp.zeros((3, 3), dtype)
     for case, points in cases.items():
-        for derivs in ((zero, zero, zero),
-                       (zero, jnp.broadcast_to(jnp.array([0.0, 1.0, 0.0], dtype), (3, 3)), zero)):
+        for derivs in (
+            (zero, zero, zero),
+            (zero, jnp.broadcast_to(jnp.array([0.0, 1.0, 0.0], dtype), (3, 3)), zero),
+        ):
             val, grads = jax.value_and_grad(loss)(derivs, times, points)
             assert np.isfinite(float(val)), case
             for g in grads:
@@ -448,8 +492,9 @@ def test_so3_component_against_mpmath():
 
     def curve(t):
         o, o1, o2 = (_vec(x) for x in w)
-        cross = mp.matrix([o[1] * o1[2] - o[2] * o1[1], o[2] * o1[0] - o[0] * o1[2],
-                           o[0] * o1[1] - o[1] * o1[0]])
+        cross = mp.matrix(
+            [o[1] * o1[2] - o[2] * o1[1], o[2] * o1[0] - o[0] * o1[2], o[0] * o1[1] - o[1] * o1[0]]
+        )
         a = t * o + (t**2 / 2) * o1 + (t**3 / 6) * (o2 - cross / 2)
         return _so3_exp(a) * _mat(p)
 

@@ -61,8 +61,9 @@ def _gradients(s, t, weights, tangent, layout):
         argnums=(0, 1),
     )(s.times, s.velocities)
     direction = jax.vmap(s.manifold.to_ambient)(s.points, tangent)
-    dp = jax.jvp(lambda p: _loss(s.replace(points=p), t, weights, layout), (s.points,),
-                 (direction,))[1]
+    dp = jax.jvp(
+        lambda p: _loss(s.replace(points=p), t, weights, layout), (s.points,), (direction,)
+    )[1]
     return g, dp
 
 
@@ -78,8 +79,9 @@ def test_columns_equal_rows(name):
     assert_close(dcols, drows, TOL)
     leaves = jax.tree.leaves(cols)
     weights = [jnp.asarray(np.random.default_rng(1).normal(size=x.shape)) for x in leaves]
-    tangent = jax.tree.map(lambda v: jnp.asarray(np.random.default_rng(2).normal(size=v.shape)),
-                           s.velocities)
+    tangent = jax.tree.map(
+        lambda v: jnp.asarray(np.random.default_rng(2).normal(size=v.shape)), s.velocities
+    )
     g_cols, dp_cols = _gradients(s, t, weights, tangent, "columns")
     g_rows, dp_rows = _gradients(s, t, weights, tangent, "rows")
     assert_close(g_cols, g_rows, TOL)
@@ -98,8 +100,13 @@ def test_matrix_point_gradient_is_that_of_its_quaternion():
     points pulled back through that conversion (on the manifold; off it, the conversion's
     own derivative, which is not that of the matrix formulas)."""
     mat = random_spline(SO3(), seed=3, n=5)
-    quat = js.interpolate(mat.times, matrix_to_quaternion(mat.points), mat.velocities,
-                          m=mat.m, manifold=SO3(representation="quaternion"))
+    quat = js.interpolate(
+        mat.times,
+        matrix_to_quaternion(mat.points),
+        mat.velocities,
+        m=mat.m,
+        manifold=SO3(representation="quaternion"),
+    )
     t = _queries(mat, size=60)
     w = jnp.asarray(np.random.default_rng(4).normal(size=(t.shape[0], 3, 3)))
 

@@ -71,8 +71,9 @@ def _as_matrix(man, p):
 def _same_point(man, a, b):
     """Distance between two points (as rotations for quaternions: q ~ −q)."""
     if isinstance(man, SO3) and man.representation == "quaternion":
-        return min(np.abs(np.asarray(a) - np.asarray(b)).max(),
-                   np.abs(np.asarray(a) + np.asarray(b)).max())
+        return min(
+            np.abs(np.asarray(a) - np.asarray(b)).max(), np.abs(np.asarray(a) + np.asarray(b)).max()
+        )
     return np.abs(np.asarray(a) - np.asarray(b)).max()
 
 
@@ -219,8 +220,12 @@ def test_project_inverts_to_ambient(man):
         once = man.project(p, a)
         resid = a - man.to_ambient(p, once)
         inner = jax.vmap(lambda xi: jnp.sum(resid * man.to_ambient(p, xi)))(jnp.eye(man.dim))
-        return man.project(p, man.to_ambient(p, v)), once, man.project(
-            p, man.to_ambient(p, once)), inner
+        return (
+            man.project(p, man.to_ambient(p, v)),
+            once,
+            man.project(p, man.to_ambient(p, once)),
+            inner,
+        )
 
     p, _, v, _ = _data(man, 3)
     a = np.random.default_rng(4).standard_normal(man.point_shape)
@@ -249,17 +254,21 @@ def test_geodesic(man):
 
 def _velocity_ad(man, curve):
     """Ξ(dt) = project(s, ṡ): the velocity of a curve in tangent coordinates, by AD."""
+
     def xi(dt):
         s, sdot = jax.jvp(curve, (dt,), (jnp.ones_like(dt),))
         return man.project(s, sdot)
+
     return xi
 
 
 def _velocity_fd(man, curve, h=1e-4):
     """Ξ(dt) by central differences of the manifold's log (no AD)."""
+
     def xi(dt):
         s = curve(dt)
         return (man.log(s, curve(dt + h)) - man.log(s, curve(dt - h))) / (2 * h)
+
     return xi
 
 
@@ -284,8 +293,15 @@ def test_component_k2_has_velocity_v_and_acceleration_w(man):
         }
 
     p, _, v, w = _data(man, 6)
-    tols = {"k1": TIGHT, "s0": TIGHT, "xi0": TIGHT, "xi_dot0": 1e-11, "fd_xi0": 1e-7,
-            "fd_xi_dot0": 1e-5, "right": 1e-7}  # FD: O(h²) truncation plus eps/h roundoff
+    tols = {
+        "k1": TIGHT,
+        "s0": TIGHT,
+        "xi0": TIGHT,
+        "xi_dot0": 1e-11,
+        "fd_xi0": 1e-7,
+        "fd_xi_dot0": 1e-5,
+        "right": 1e-7,
+    }  # FD: O(h²) truncation plus eps/h roundoff
     for name, err in run(p, v, w).items():
         assert np.abs(err).max() < tols[name], name
 
@@ -296,8 +312,13 @@ def test_check_grads_generic(man):
     p, q, v, _ = _data(man, 7)
 
     def everything(p, q, v, a, w):
-        return (man.exp(p, v), man.log(p, q), man.geodesic(p, q, w), man.project(p, a),
-                man.to_ambient(p, v))
+        return (
+            man.exp(p, v),
+            man.log(p, q),
+            man.geodesic(p, q, w),
+            man.project(p, a),
+            man.to_ambient(p, v),
+        )
 
     args = (p, q, v, jax.jit(man.to_ambient)(p, v), 0.3)
     check_grads(jax.jit(everything), args, order=1, modes=("fwd", "rev"))
@@ -324,8 +345,9 @@ def test_random_point_and_point_error(man, dtype):
 def test_uniform_rotations_have_zero_mean():
     # Haar measure: E[R] = 0; with 4000 samples each entry's mean is ~N(0, 1/(3·4000)).
     for man in (SO3(), SO(3), SO(4)):
-        mean = jax.jit(lambda k, man=man: jnp.mean(
-            _as_matrix(man, man.random_point(k, (4000,))), axis=0))(jax.random.PRNGKey(9))
+        mean = jax.jit(
+            lambda k, man=man: jnp.mean(_as_matrix(man, man.random_point(k, (4000,))), axis=0)
+        )(jax.random.PRNGKey(9))
         assert np.abs(mean).max() < 0.05
 
 
@@ -333,11 +355,27 @@ def test_uniform_rotations_have_zero_mean():
 def _edge_rotvecs():
     x, y = np.array([1.0, 0, 0]), np.array([0, 1.0, 0])
     n = np.array([1.0, -2.0, 0.5]) / np.linalg.norm([1.0, -2.0, 0.5])
-    return np.stack([
-        0 * x, 1e-12 * n, 1e-8 * n, 1e-4 * n, 1e-2 * n, 0.15 * n, 0.16 * n, 1.0 * n,
-        (np.pi - 1e-3) * n, (np.pi - 1e-6) * n, np.pi * x, np.pi * y, np.pi * n,
-        (np.pi + 1e-6) * n, 2 * np.pi * n, np.array([30.0, 5.0, -1.0]), np.array([20.0, -1, 0]),
-    ])
+    return np.stack(
+        [
+            0 * x,
+            1e-12 * n,
+            1e-8 * n,
+            1e-4 * n,
+            1e-2 * n,
+            0.15 * n,
+            0.16 * n,
+            1.0 * n,
+            (np.pi - 1e-3) * n,
+            (np.pi - 1e-6) * n,
+            np.pi * x,
+            np.pi * y,
+            np.pi * n,
+            (np.pi + 1e-6) * n,
+            2 * np.pi * n,
+            np.array([30.0, 5.0, -1.0]),
+            np.array([20.0, -1, 0]),
+        ]
+    )
 
 
 def test_so3_exp_log_against_scipy():
@@ -403,8 +441,9 @@ def _pi_rotations():
     for axis, want in PI_AXES:
         a = np.array(axis, dtype=object)
         norm2 = int(np.dot(a, a))
-        exact = [[Fraction(2 * int(a[i] * a[j]), norm2) - (i == j) for j in range(3)]
-                 for i in range(3)]
+        exact = [
+            [Fraction(2 * int(a[i] * a[j]), norm2) - (i == j) for j in range(3)] for i in range(3)
+        ]
         rs.append(np.array(exact, dtype=np.float64))
         logs.append(np.pi * np.array(want) / np.sqrt(norm2))
     return np.array(rs), np.array(logs)
@@ -417,8 +456,16 @@ def test_so3_log_at_exactly_pi_is_deterministic():
     ≤ 1 ulp), the quaternions to 2 eps (measured 0.5), exp(log R) to 4 eps (measured 1.3);
     float32: the logs to 4 float32 ulp of π (9.5e-7; measured 1.2)."""
     r, want = _pi_rotations()
-    run = jax.jit(jax.vmap(lambda m: (so3_log(m), matrix_to_quaternion(m),
-                                      so3_exp(so3_log(m)), jax.jacrev(so3_log)(m))))
+    run = jax.jit(
+        jax.vmap(
+            lambda m: (
+                so3_log(m),
+                matrix_to_quaternion(m),
+                so3_exp(so3_log(m)),
+                jax.jacrev(so3_log)(m),
+            )
+        )
+    )
     logs, quats, back, _ = run(r)
     np.testing.assert_allclose(logs, want, rtol=0, atol=1.8e-15)
     quat_want = np.concatenate([np.zeros((len(want), 1)), want / np.pi], axis=1)
@@ -428,8 +475,7 @@ def test_so3_log_at_exactly_pi_is_deterministic():
         out = run(jnp.asarray(r, dtype))
         assert all(np.isfinite(x).all() for x in out)
         if dtype == jnp.float32:
-            np.testing.assert_allclose(np.asarray(out[0], np.float64), want, rtol=0,
-                                       atol=9.5e-7)
+            np.testing.assert_allclose(np.asarray(out[0], np.float64), want, rtol=0, atol=9.5e-7)
 
 
 @pytest.mark.parametrize("dtype", [jnp.float32, jnp.float64])
@@ -450,8 +496,9 @@ def test_so3_edge_values_and_gradients_are_finite_and_accurate(dtype):
         near_pi = np.linalg.norm(want, axis=1) > np.pi - 1e-5
         assert np.abs(got[~near_pi] - want[~near_pi]).max() < tol
         # near π (to 1e-6) the f32 angle is still accurate to a few ulps (edge input #6)
-        np.testing.assert_allclose(np.linalg.norm(got, axis=1), np.linalg.norm(want, axis=1),
-                                   atol=tol)
+        np.testing.assert_allclose(
+            np.linalg.norm(got, axis=1), np.linalg.norm(want, axis=1), atol=tol
+        )
 
     def round_trip(w):
         return so3_log(so3_exp(w))
@@ -469,13 +516,16 @@ def test_so3_edge_values_and_gradients_are_finite_and_accurate(dtype):
     for name, jac in jacs.items():
         assert np.isfinite(np.asarray(jac)).all(), name
     # at ω = 0 the Jacobian of exp is the generators (not 0, not NaN; edge input #1)
-    np.testing.assert_allclose(jacs["exp"][0], np.stack([hat3(e) for e in np.eye(3)], -1),
-                               atol=1e-7)
+    np.testing.assert_allclose(
+        jacs["exp"][0], np.stack([hat3(e) for e in np.eye(3)], -1), atol=1e-7
+    )
     # d log(exp(ω))/dω = I where the log is smooth (‖ω‖ < π)
     small = np.linalg.norm(w64, axis=1) < np.pi - 1e-2
-    np.testing.assert_allclose(jacs["round_trip"][small],
-                               np.broadcast_to(np.eye(3), (small.sum(), 3, 3)),
-                               atol=2e-5 if dtype == jnp.float32 else 1e-9)
+    np.testing.assert_allclose(
+        jacs["round_trip"][small],
+        np.broadcast_to(np.eye(3), (small.sum(), 3, 3)),
+        atol=2e-5 if dtype == jnp.float32 else 1e-9,
+    )
 
 
 def test_so3_second_derivatives_near_identity_float32():
@@ -499,16 +549,16 @@ def test_so3_second_derivatives_near_identity_float32():
     # and the exact value Ω² exp(Ω) for the float64 reference
     for w, h in zip(scales[:, None] * om, want, strict=True):
         r = sl.expm(np.asarray(hat3(w)))
-        np.testing.assert_allclose(h, np.asarray(hat3(w)) @ np.asarray(hat3(w)) @ r,
-                                   atol=1e-14)
+        np.testing.assert_allclose(h, np.asarray(hat3(w)) @ np.asarray(hat3(w)) @ r, atol=1e-14)
 
 
 def test_taylor_switches_are_continuous_in_float32():
     # sweep θ across the float32 (0.15) and float64 (1e-2) switches: value and Jacobian of
     # exp, log and the SE3 maps in float32 agree with float64 (edge input #3)
     n = np.array([0.6, -0.48, 0.64])
-    thetas = np.concatenate([np.geomspace(1e-8, 1e-1, 8), np.linspace(0.14, 0.16, 9),
-                             np.linspace(9e-3, 1.1e-2, 5)])
+    thetas = np.concatenate(
+        [np.geomspace(1e-8, 1e-1, 8), np.linspace(0.14, 0.16, 9), np.linspace(9e-3, 1.1e-2, 5)]
+    )
     om = thetas[:, None] * n
     xi = np.concatenate([om, np.tile([[0.5, -1.0, 2.0]], (len(om), 1))], axis=1)
     se3 = SE3()
@@ -587,8 +637,10 @@ def test_taylor_switches_against_mpmath_float64():
             "so3_log": (so3_log(r), jax.jacfwd(lambda e: so3_log(so3_exp(e) @ r))(z3)),
             "quat_log": (quaternion_log(q), jax.jacfwd(quaternion_log)(q)),
             "se3_exp": (se3.group_exp(x), jax.jacfwd(se3.group_exp)(x)),
-            "se3_log": (se3.group_log(g),
-                        jax.jacfwd(lambda e: se3.group_log(se3.group_exp(e) @ g))(z6)),
+            "se3_log": (
+                se3.group_log(g),
+                jax.jacfwd(lambda e: se3.group_log(se3.group_exp(e) @ g))(z6),
+            ),
         }
 
     def reference(i):
@@ -598,12 +650,10 @@ def test_taylor_switches_against_mpmath_float64():
         return {
             "so3_exp": (mpref.so3_exp(w), jac(mpref.so3_exp, w)),
             "quat_exp": (mpref.quaternion_exp(w), jac(mpref.quaternion_exp, w)),
-            "so3_log": (mpref.so3_log(r),
-                        jac(lambda e: mpref.so3_log(mpref.so3_exp(e) * r), z3)),
+            "so3_log": (mpref.so3_log(r), jac(lambda e: mpref.so3_log(mpref.so3_exp(e) * r), z3)),
             "quat_log": (mpref.quaternion_log(q), jac(mpref.quaternion_log, q)),
             "se3_exp": (mpref.se3_exp(x), jac(mpref.se3_exp, x)),
-            "se3_log": (mpref.se3_log(g),
-                        jac(lambda e: mpref.se3_log(mpref.se3_exp(e) * g), z6)),
+            "se3_log": (mpref.se3_log(g), jac(lambda e: mpref.se3_log(mpref.se3_exp(e) * g), z6)),
         }
 
     got = run(om, xi, r_in, q_in, g_in)
@@ -613,8 +663,9 @@ def test_taylor_switches_against_mpmath_float64():
         for k, label in enumerate(("value", "jacobian")):
             bound = 300 if (k == 1 and name.startswith("se3")) else 4
             out = np.asarray(outputs[k])
-            want = np.stack([mpref.to_np(ref[name][0]) if k == 0 else ref[name][1]
-                             for ref in refs]).reshape(out.shape)
+            want = np.stack(
+                [mpref.to_np(ref[name][0]) if k == 0 else ref[name][1] for ref in refs]
+            ).reshape(out.shape)
             size = np.abs(want).max(axis=tuple(range(1, want.ndim)))
             err = np.abs(out - want).max(axis=tuple(range(1, want.ndim))) / (eps * size)
             assert err.max() <= bound, (name, label, err)
@@ -656,17 +707,20 @@ def test_quaternion_path_equals_matrix_path(convention):
             to_m = quaternion_to_matrix if man is mq else (lambda x: x)
             out[key]["exp"] = to_m(jax.vmap(man.exp)(p, v))
             out[key]["component"] = to_m(
-                jax.vmap(lambda a, b, man=man: man.component(a, (b, 0.5 * b), -0.7))(p, v))
+                jax.vmap(lambda a, b, man=man: man.component(a, (b, 0.5 * b), -0.7))(p, v)
+            )
             out[key]["log"] = jax.vmap(man.log)(p, q)
             out[key]["geodesic"] = to_m(geodesics(man, p, q))
-            out[key]["segment"] = to_m(jax.vmap(lambda t, man=man, p=p, q=q: segment(
-                man, p[0], q[0], t))(taus))
+            out[key]["segment"] = to_m(
+                jax.vmap(lambda t, man=man, p=p, q=q: segment(man, p[0], q[0], t))(taus)
+            )
             amb = jax.vmap(man.to_ambient)(p, v)
             if man is mq:  # ambient velocities: d/dt R(q(t)) = Ṙ
                 amb = jax.vmap(lambda a, b: jax.jvp(quaternion_to_matrix, (a,), (b,))[1])(p, amb)
             out[key]["ambient"] = amb
-            out[key]["project"] = jax.vmap(man.project)(to_m(p) if man is not mq else p,
-                                                        jax.vmap(man.to_ambient)(p, v))
+            out[key]["project"] = jax.vmap(man.project)(
+                to_m(p) if man is not mq else p, jax.vmap(man.to_ambient)(p, v)
+            )
         out["q"]["log_minus"] = jax.vmap(mq.log)(qp, -qq)
         return out
 
@@ -680,18 +734,25 @@ def test_quaternion_path_equals_matrix_path(convention):
 def test_quaternion_sign_and_near_degenerate_inputs():
     mq = SO3(representation="quaternion")
     # w ≈ 1e-12 (angle ≈ π) and w < 0 near the identity: principal angles ≤ π (edge input #7)
-    qs = np.array([[1e-12, 0, 1, 0], [-1e-12, 0, 1, 0], [-1.0, 1e-5, 0, 0],
-                   [-1.0, 0, 0, 0], [0.0, 0, 0, 1.0]])
+    qs = np.array(
+        [[1e-12, 0, 1, 0], [-1e-12, 0, 1, 0], [-1.0, 1e-5, 0, 0], [-1.0, 0, 0, 0], [0.0, 0, 0, 1.0]]
+    )
     p = mq.random_point(jax.random.PRNGKey(12))
 
     @jax.jit
     def run(qs, p):
-        return (jax.vmap(quaternion_log)(qs), jax.vmap(jax.jacrev(quaternion_log))(qs),
-                quaternion_log(3.0 * qs[2]), quaternion_to_matrix(2.0 * qs[4]), mq.log(p, -p))
+        return (
+            jax.vmap(quaternion_log)(qs),
+            jax.vmap(jax.jacrev(quaternion_log))(qs),
+            quaternion_log(3.0 * qs[2]),
+            quaternion_to_matrix(2.0 * qs[4]),
+            mq.log(p, -p),
+        )
 
     logs, jac, scaled, r, antipodal = run(qs, p)
-    np.testing.assert_allclose(np.linalg.norm(logs, axis=1),
-                               [np.pi - 2e-12, np.pi - 2e-12, 2e-5, 0.0, np.pi], atol=1e-15)
+    np.testing.assert_allclose(
+        np.linalg.norm(logs, axis=1), [np.pi - 2e-12, np.pi - 2e-12, 2e-5, 0.0, np.pi], atol=1e-15
+    )
     np.testing.assert_allclose(logs[2], [-2e-5, 0, 0], atol=1e-15)
     assert np.isfinite(jac).all()
     np.testing.assert_allclose(scaled, logs[2], atol=1e-15)  # non-unit q: rotation of q/‖q‖
@@ -726,31 +787,41 @@ def test_se3_against_scipy():
     def run(xi, a):
         g = jax.vmap(se3.group_exp)(xi)
         logs = jax.vmap(se3.group_log)(g)
-        return (g, logs, jax.vmap(se3.hat)(xi), jax.vmap(se3.hat)(logs),
-                jax.vmap(se3.inverse)(g), se3.project(g[2], a))
+        return (
+            g,
+            logs,
+            jax.vmap(se3.hat)(xi),
+            jax.vmap(se3.hat)(logs),
+            jax.vmap(se3.inverse)(g),
+            se3.project(g[2], a),
+        )
 
     g, logs, hats, log_hats, inv, proj = (np.asarray(x) for x in run(xi, a))
     for i in range(32):
         ref = sl.expm(hats[i])  # translations up to ~10: relative to the largest entry
-        np.testing.assert_allclose(g[i], ref, atol=SE3_SCIPY * max(1.0, np.abs(ref).max()),
-                                   rtol=0)
+        np.testing.assert_allclose(g[i], ref, atol=SE3_SCIPY * max(1.0, np.abs(ref).max()), rtol=0)
         if np.linalg.norm(xi[i, :3]) < np.pi:
             np.testing.assert_allclose(logs[i], xi[i], atol=1e-12)
         ref = sl.logm(g[i]).real
-        np.testing.assert_allclose(log_hats[i], ref,
-                                   atol=SE3_SCIPY * max(1.0, np.abs(ref).max()), rtol=0)
+        np.testing.assert_allclose(
+            log_hats[i], ref, atol=SE3_SCIPY * max(1.0, np.abs(ref).max()), rtol=0
+        )
     np.testing.assert_allclose(inv, np.linalg.inv(g), atol=1e-12)
     # float32 (the references take the same rounded inputs)
     g32, _, hats32, log_hats32, _, _ = (
-        np.asarray(x, np.float64) for x in run(jnp.asarray(xi, jnp.float32), a))
+        np.asarray(x, np.float64) for x in run(jnp.asarray(xi, jnp.float32), a)
+    )
     for i in range(32):
         for got, ref in ((g32[i], sl.expm(hats32[i])), (log_hats32[i], sl.logm(g32[i]).real)):
-            np.testing.assert_allclose(got, ref, atol=SCIPY_F32 * max(1.0, np.abs(ref).max()),
-                                       rtol=0)
+            np.testing.assert_allclose(
+                got, ref, atol=SCIPY_F32 * max(1.0, np.abs(ref).max()), rtol=0
+            )
     # project (spatial): the se(3) part of a p⁻¹
     b = a @ np.linalg.inv(g[2])
-    want = np.concatenate([[b[2, 1] - b[1, 2], b[0, 2] - b[2, 0], b[1, 0] - b[0, 1]],
-                           2 * b[:3, 3]]) / 2
+    want = (
+        np.concatenate([[b[2, 1] - b[1, 2], b[0, 2] - b[2, 0], b[1, 0] - b[0, 1]], 2 * b[:3, 3]])
+        / 2
+    )
     np.testing.assert_allclose(proj, want, atol=1e-12)
 
 
@@ -761,6 +832,7 @@ def test_se3_translation_derivatives_at_zero_rotation(dtype):
     se3 = SE3()
     v = jnp.asarray([0.7, -1.2, 2.0], dtype)
     tol = 1e-6 if dtype == jnp.float32 else 1e-12
+
     def exp_t(om):
         return se3.group_exp(jnp.concatenate([om, v]))[:3, 3]
 
@@ -790,10 +862,16 @@ def test_se3_edge_gradients_finite(dtype):
     se3 = SE3()
     om = jnp.asarray(_edge_rotvecs(), dtype)
     xi = jnp.concatenate([om, jnp.ones_like(om)], axis=1)
+
     def everything(x):
         g = se3.group_exp(x)
-        return (g, se3.group_log(g), jax.jacrev(se3.group_exp)(x),
-                jax.jacfwd(se3.group_log)(g), jax.jacrev(se3.group_log)(g))
+        return (
+            g,
+            se3.group_log(g),
+            jax.jacrev(se3.group_exp)(x),
+            jax.jacfwd(se3.group_log)(g),
+            jax.jacrev(se3.group_log)(g),
+        )
 
     for value in jax.jit(jax.vmap(everything))(xi):
         assert np.isfinite(np.asarray(value)).all()
@@ -876,8 +954,9 @@ def test_log_orthogonal_at_pi_is_finite_deterministic_and_flagged():
         5: [np.diag([-1.0, -1, -1, -1, 1]), np.diag([1.0, -1, 1, -1, 1])],
     }
     # d = 3 agrees with SO3's rule (README): log diag(1, −1, −1) = hat(π, 0, 0)
-    np.testing.assert_allclose(_log_at_pi_rule(exact[3][0]), hat3(np.array([np.pi, 0, 0])),
-                               rtol=0, atol=1e-15)
+    np.testing.assert_allclose(
+        _log_at_pi_rule(exact[3][0]), hat3(np.array([np.pi, 0, 0])), rtol=0, atol=1e-15
+    )
     f = jax.jit(jax.vmap(lambda r: log_orthogonal(r, return_margin=True)))
     for d, mats in exact.items():
         general = _rot_angles(d, [np.pi], rng)[0]  # in general position, rounded
@@ -909,8 +988,17 @@ def test_son_edge_values_and_gradients_are_finite(dtype):
         direction /= np.linalg.norm(direction)
         e1 = np.zeros(so.dim)
         e1[0] = 1.0
-        xi = np.stack([0 * e1, 1e-8 * direction, 1e-3 * direction, 0.5 * direction,
-                       (np.pi - 1e-3) * e1, 3.0 * direction, 9.0 * direction])
+        xi = np.stack(
+            [
+                0 * e1,
+                1e-8 * direction,
+                1e-3 * direction,
+                0.5 * direction,
+                (np.pi - 1e-3) * e1,
+                3.0 * direction,
+                9.0 * direction,
+            ]
+        )
 
         def everything(x, so=so):
             g = so.group_exp(x)
@@ -928,8 +1016,11 @@ def test_son_edge_values_and_gradients_are_finite(dtype):
         for name, value in out.items():
             assert np.isfinite(np.asarray(value)).all(), (d, name)
         jr = out["jac_round_trip"][:4]
-        np.testing.assert_allclose(jr, np.broadcast_to(np.eye(so.dim), jr.shape),
-                                   atol=1e-4 if dtype == jnp.float32 else 1e-9)
+        np.testing.assert_allclose(
+            jr,
+            np.broadcast_to(np.eye(so.dim), jr.shape),
+            atol=1e-4 if dtype == jnp.float32 else 1e-9,
+        )
 
 
 def test_log_orthogonal_check_grads():
@@ -938,8 +1029,9 @@ def test_log_orthogonal_check_grads():
     r, _ = _rot_angles(4, [2.5, -1.0], rng)
     check_grads(jax.jit(log_orthogonal), (jnp.asarray(r),), order=1, modes=("fwd", "rev"))
     r, _ = _rot_angles(3, [1.3], rng)  # the ISS path agrees with the SO3 closed form at d = 3
-    np.testing.assert_allclose(log_orthogonal(jnp.asarray(r)), hat3(so3_log(jnp.asarray(r))),
-                               atol=1e-13)
+    np.testing.assert_allclose(
+        log_orthogonal(jnp.asarray(r)), hat3(so3_log(jnp.asarray(r))), atol=1e-13
+    )
 
 
 def _np_qmul(a, b):
@@ -1018,14 +1110,21 @@ def _accuracy_table():
     rng = np.random.default_rng(0)
     print("max |log_orthogonal(R) - scipy.linalg.logm(R)| over 20 rotations per cell")
     print("case          dtype    " + " ".join(f"d={d:<6d}" for d in range(2, 9)))
-    cases = [("generic", None), ("pi-1e-1", 1e-1), ("pi-1e-2", 1e-2), ("pi-1e-3", 1e-3),
-             ("pi-1e-6", 1e-6)]
+    cases = [
+        ("generic", None),
+        ("pi-1e-1", 1e-1),
+        ("pi-1e-2", 1e-2),
+        ("pi-1e-3", 1e-3),
+        ("pi-1e-6", 1e-6),
+    ]
     f = jax.jit(jax.vmap(log_orthogonal))
     for name, delta in cases:
         data = [_logm_cases(d, delta, rng, n=20) for d in range(2, 9)]
         for dtype in (jnp.float64, jnp.float32):
-            errs = [np.abs(np.asarray(f(jnp.asarray(rs, dtype)), np.float64) - want).max()
-                    for rs, want in data]
+            errs = [
+                np.abs(np.asarray(f(jnp.asarray(rs, dtype)), np.float64) - want).max()
+                for rs, want in data
+            ]
             print(f"{name:13s} {jnp.dtype(dtype).name:8s} " + " ".join(f"{e:.1e}  " for e in errs))
 
 

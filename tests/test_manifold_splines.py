@@ -59,7 +59,8 @@ def knot_report(times, points, vel, manifold, m):
             jax.lax.dynamic_slice(times, (i - 1,), (2,)),
             jax.tree.map(lambda x: jax.lax.dynamic_slice_in_dim(x, i - 1, 2), points),
             jax.tree.map(lambda x: jax.lax.dynamic_slice_in_dim(x, i - 1, 2), vel),
-            m=m, manifold=manifold,
+            m=m,
+            manifold=manifold,
         )
         t = times[i][None]
         return take(seg(t), 0), take(seg.velocity(t), 0)
@@ -82,7 +83,8 @@ def knot_report(times, points, vel, manifold, m):
 
 @pytest.mark.parametrize(
     # m = 3 on every manifold: tests/test_properties.py; edge inputs: tests/test_edge_matrix.py
-    "name,m", [(name, 2) for name in MANIFOLDS] + [("sphere2", 4)]
+    "name,m",
+    [(name, 2) for name in MANIFOLDS] + [("sphere2", 4)],
 )
 def test_theorems_4_1_4_2_at_every_knot(name, m):
     man = MANIFOLDS[name]
@@ -91,7 +93,8 @@ def test_theorems_4_1_4_2_at_every_knot(name, m):
     take_interior = lambda a: jax.tree.map(lambda x: x[1:-1], a)  # noqa: E731
     if name == "so3_quat":  # q and -q are one rotation: compare the rotations
         points, r["value"], r["left_p"] = (
-            SO3.quaternion_to_matrix(x) for x in (points, r["value"], r["left_p"]))
+            SO3.quaternion_to_matrix(x) for x in (points, r["value"], r["left_p"])
+        )
     assert _diff(r["value"], points) < 1e-12  # s(t_i) = p_i
     assert _diff(r["velocity"], vel) < 1e-10  # s'(t_i) = v_i (tangent coordinates)
     # continuity of value and velocity across interior knots (left limit = right value)
@@ -117,8 +120,7 @@ def test_long_splines_stay_on_manifold():
     for man in (SO3(), Sphere(2), SE3()):
         times, points, vel = random_problem(man, 300, seed=11, speed=2.0)
         s = js.interpolate(times, points, vel, m=3, manifold=man)
-        tq = jax.random.uniform(jax.random.PRNGKey(0), (4000,), minval=times[0],
-                                maxval=times[-1])
+        tq = jax.random.uniform(jax.random.PRNGKey(0), (4000,), minval=times[0], maxval=times[-1])
         err = jax.jit(lambda s, t: jax.vmap(s.manifold.point_error)(s(t)))(s, tq)
         assert float(jnp.max(err)) < 1e-12, man
         if isinstance(man, (SO3, SE3)):
@@ -160,8 +162,10 @@ def fig2_data():
     Rx(3 pi/4) -> w1 = (3 pi/4, 0, 0)."""
     r1 = jnp.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
     points = (jnp.stack([jnp.eye(3), r1]), jnp.array([[0.0, 0.0, 0.0], [10.0, -3.0, 0.0]]))
-    vel = (jnp.array([[0.0, 0.0, np.pi / 2], [3 * np.pi / 4, 0.0, 0.0]]),
-           jnp.array([[3.0, 3.0, 0.0], [3.0, -3.0, 0.0]]))
+    vel = (
+        jnp.array([[0.0, 0.0, np.pi / 2], [3 * np.pi / 4, 0.0, 0.0]]),
+        jnp.array([[3.0, 3.0, 0.0], [3.0, -3.0, 0.0]]),
+    )
     return jnp.array([0.0, 1.0]), points, vel
 
 
@@ -215,8 +219,9 @@ def test_check_grads_generic(name):
         s = js.interpolate(times, pts, tangent, m=3, manifold=man)
         return sum(jnp.sum(x**2) for x in jax.tree.leaves(s(tq)))
 
-    check_grads(loss, (times, vel, deltas), order=1, modes=("fwd", "rev"), eps=1e-5,
-                atol=1e-6, rtol=1e-6)
+    check_grads(
+        loss, (times, vel, deltas), order=1, modes=("fwd", "rev"), eps=1e-5, atol=1e-6, rtol=1e-6
+    )
 
 
 def test_vmap_and_jit_over_manifold_splines():
@@ -225,7 +230,8 @@ def test_vmap_and_jit_over_manifold_splines():
     times, points, vel = (jnp.stack(x) for x in zip(*problems, strict=True))
     tq = jnp.linspace(0.0, 3.0, 11)
     batched = jax.jit(jax.vmap(lambda t, p, v: js.interpolate(t, p, v, manifold=man)(tq)))(
-        times, points, vel)
+        times, points, vel
+    )
     for b in range(3):
         one = js.interpolate(times[b], points[b], vel[b], manifold=man)(tq)
         np.testing.assert_allclose(batched[b], one, rtol=1e-13, atol=1e-13)
@@ -234,19 +240,32 @@ def test_vmap_and_jit_over_manifold_splines():
 def test_bad_manifold_input():
     times = jnp.array([0.0, 1.0])
     with pytest.raises(ValueError, match="`points` must lie on"):
-        js.interpolate(times, jnp.stack([jnp.eye(3), 1.1 * jnp.eye(3)]), jnp.zeros((2, 3)),
-                       manifold=SO3())
+        js.interpolate(
+            times, jnp.stack([jnp.eye(3), 1.1 * jnp.eye(3)]), jnp.zeros((2, 3)), manifold=SO3()
+        )
     with pytest.raises(ValueError, match="`points` must lie on"):
-        js.interpolate(times, jnp.array([[1.0, 0, 0], [0, 2.0, 0]]), jnp.zeros((2, 3)),
-                       manifold=Sphere(2))
+        js.interpolate(
+            times, jnp.array([[1.0, 0, 0], [0, 2.0, 0]]), jnp.zeros((2, 3)), manifold=Sphere(2)
+        )
     with pytest.raises(ValueError, match="`velocities` must be tangent"):
-        js.interpolate(times, jnp.array([[1.0, 0, 0], [0, 1.0, 0]]),
-                       jnp.array([[1.0, 0, 0], [0, 0, 0]]), manifold=Sphere(2))
+        js.interpolate(
+            times,
+            jnp.array([[1.0, 0, 0], [0, 1.0, 0]]),
+            jnp.array([[1.0, 0, 0], [0, 0, 0]]),
+            manifold=Sphere(2),
+        )
     with pytest.raises(ValueError, match="`points` must have shape"):
         js.interpolate(times, jnp.zeros((2, 4, 4)), jnp.zeros((2, 3)), manifold=SO3())
     with pytest.raises(ValueError, match="`velocities` must have shape"):
         js.interpolate(times, jnp.stack([jnp.eye(3)] * 2), jnp.zeros((2, 9)), manifold=SO3())
     with pytest.raises(ValueError, match="accepts derivatives up to order 3"):
         v = jnp.zeros((2, 3))  # the covariant convention takes D ṡ and D²ṡ
-        js.interpolate(times, jnp.array([[1.0, 0, 0], [0, 1.0, 0]]), v, v, v, v,
-                       manifold=Sphere(2, convention="covariant"))
+        js.interpolate(
+            times,
+            jnp.array([[1.0, 0, 0], [0, 1.0, 0]]),
+            v,
+            v,
+            v,
+            v,
+            manifold=Sphere(2, convention="covariant"),
+        )

@@ -226,8 +226,11 @@ def _objective_vector(spline, vmax, amax):
     if isinstance(man, js.Euclidean):
         values += [js.energy(spline, 4), js.energy(spline, 2, nodes=6)]
     if not isinstance(man, jm.Product):
-        values += [js.arc_length(spline), js.peak_speed(spline, p=8),
-                   js.speed_limit_penalty(spline, vmax)]
+        values += [
+            js.arc_length(spline),
+            js.peak_speed(spline, p=8),
+            js.speed_limit_penalty(spline, vmax),
+        ]
     values += [
         js.peak_acceleration(spline, p=8),
         js.acceleration_limit_penalty(spline, amax),

@@ -58,11 +58,13 @@ def test_closed_spline_needs_the_first_point_last():
     flipped = points.at[-1].multiply(-1.0)  # −q: the same rotation
     js.interpolate(times, flipped, *derivs, m=2, manifold=man, periodic=True)
     with pytest.raises(ValueError, match="last point must equal the first"):
-        js.interpolate(times, points.at[-1].set(points[1]), *derivs, m=2, manifold=man,
-                       periodic=True)
+        js.interpolate(
+            times, points.at[-1].set(points[1]), *derivs, m=2, manifold=man, periodic=True
+        )
     with pytest.raises(ValueError, match="periodic"):
-        js.interpolate(times, points, *derivs, m=2, manifold=man, periodic=True,
-                       extrapolate="clamp")
+        js.interpolate(
+            times, points, *derivs, m=2, manifold=man, periodic=True, extrapolate="clamp"
+        )
 
 
 def test_closed_curve_estimates_wrap_around():
@@ -96,7 +98,7 @@ def test_closed_fit():
 def test_retime_and_min_energy_keep_a_closed_curve_closed():
     th = jnp.array([0.0, 1.0, 2.2, 3.1, 4.4, 5.2, 2 * np.pi])
     p = jnp.stack([jnp.cos(th), 2 * jnp.sin(th)], -1)
-    v, = js.estimate_derivatives(th, p, method="min-energy", periodic=True, steps=50)
+    (v,) = js.estimate_derivatives(th, p, method="min-energy", periodic=True, steps=50)
     np.testing.assert_array_equal(np.asarray(v[0]), np.asarray(v[-1]))
     s = js.interpolate(th, p, v, m=2, periodic=True)
     fast = js.retime(s, max_speed=1.0, max_acceleration=1.5)

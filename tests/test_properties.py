@@ -76,8 +76,9 @@ def _tangent_angle(man, u):
     the largest eigenangle of hat(u) on SO(d), |u| on spheres, 0 on R^d, the largest factor's
     on products. Used only to build data; the tests measure the angles independently."""
     if isinstance(man, Product):
-        return functools.reduce(jnp.maximum, [
-            _tangent_angle(f, x) for f, x in zip(man.factors, u, strict=True)])
+        return functools.reduce(
+            jnp.maximum, [_tangent_angle(f, x) for f, x in zip(man.factors, u, strict=True)]
+        )
     if isinstance(man, Euclidean):
         return jnp.zeros((), u.dtype)
     if isinstance(man, SE3):
@@ -99,7 +100,8 @@ def _random_frames(key, speed, times, end_angle, manifold):
     points = manifold.random_point(kp, (N + 1,), dtype=jnp.float64)
     keys = jax.random.split(kv, N + 1)
     tangent = lambda k, p: _tmap(  # noqa: E731
-        lambda v: speed * v, manifold.random_tangent(k, p, 1.0))
+        lambda v: speed * v, manifold.random_tangent(k, p, 1.0)
+    )
     vel = jax.vmap(tangent)(keys, points)
 
     def step(p, inputs):
@@ -112,8 +114,9 @@ def _random_frames(key, speed, times, end_angle, manifold):
         return manifold.exp(left_end, _tmap(lambda x: scale * x, u)), (p, v)
 
     h = jnp.concatenate([jnp.diff(times), jnp.zeros(1, times.dtype)])
-    _, chained = jax.lax.scan(step, _tmap(lambda a: a[0], points),
-                              (keys[:N], jax.random.split(kn, N), h))
+    _, chained = jax.lax.scan(
+        step, _tmap(lambda a: a[0], points), (keys[:N], jax.random.split(kn, N), h)
+    )
     mix = lambda c, a: jnp.concatenate([jnp.where(end_angle < 0, a[:N], c), a[N:]])  # noqa: E731
     return _tmap(mix, chained[0], points), _tmap(mix, chained[1], vel)
 
@@ -124,8 +127,13 @@ def _report(times, points, vel, new_point, new_vel, tq, manifold, m):
     slice2 = lambda a, i: jax.lax.dynamic_slice_in_dim(a, i - 1, 2)  # noqa: E731
 
     def left_limit(i):  # segment i - 1 alone, evaluated at its right end (τ = 1)
-        seg = js.interpolate(slice2(times, i), _tmap(lambda a: slice2(a, i), points),
-                             _tmap(lambda a: slice2(a, i), vel), m=m, manifold=manifold)
+        seg = js.interpolate(
+            slice2(times, i),
+            _tmap(lambda a: slice2(a, i), points),
+            _tmap(lambda a: slice2(a, i), vel),
+            m=m,
+            manifold=manifold,
+        )
         t = times[i][None]
         return _tmap(lambda a: a[0], seg(t)), _tmap(lambda a: a[0], seg.velocity(t))
 
@@ -135,7 +143,8 @@ def _report(times, points, vel, new_point, new_vel, tq, manifold, m):
     changed = s.with_frame(2, new_point, new_vel)
     pair = jax.tree.map(lambda a, b: jnp.stack([a, b]), s, changed)
     values, changed_values = (
-        _tmap(lambda a, i=i: a[i], jax.vmap(lambda sp: sp(tq))(pair)) for i in (0, 1))
+        _tmap(lambda a, i=i: a[i], jax.vmap(lambda sp: sp(tq))(pair)) for i in (0, 1)
+    )
     return dict(
         knot_values=s(times),
         knot_velocities=s.velocity(times),
@@ -161,14 +170,22 @@ def _problem(name, seed, speed, log_gaps, fractions, end_angle):
     man = MANIFOLDS[name]
     times = np.concatenate([[0.0], np.cumsum(10.0 ** np.asarray(log_gaps))])
     angle = -1.0 if end_angle is None else end_angle
-    points, vel = _random_frames(jax.random.PRNGKey(seed), speed, jnp.asarray(times), angle,
-                                 manifold=man)
+    points, vel = _random_frames(
+        jax.random.PRNGKey(seed), speed, jnp.asarray(times), angle, manifold=man
+    )
     take = lambda tree, sl: _tmap(lambda a: a[sl], tree)  # noqa: E731
     rng = np.random.default_rng(seed)
     seg = rng.integers(0, N - 1, Q)
     tq = times[seg] + np.asarray(fractions) * np.diff(times)[seg]
-    return (man, jnp.asarray(times), take(points, slice(0, N)), take(vel, slice(0, N)),
-            take(points, N), take(vel, N), jnp.asarray(tq))
+    return (
+        man,
+        jnp.asarray(times),
+        take(points, slice(0, N)),
+        take(vel, slice(0, N)),
+        take(points, N),
+        take(vel, N),
+        jnp.asarray(tq),
+    )
 
 
 problems = dict(
@@ -185,8 +202,24 @@ problems = dict(
 M = 3
 
 # Knots (0, 1), interior points, and points 1e-6 from either end of the segment.
-_FRACTIONS = [0.0, 1.0, 0.5, 1e-6, 1.0 - 1e-6, 0.1, 0.9, 0.25,
-              0.75, 0.33, 0.67, 0.05, 0.95, 0.4, 0.6, 0.8]
+_FRACTIONS = [
+    0.0,
+    1.0,
+    0.5,
+    1e-6,
+    1.0 - 1e-6,
+    0.1,
+    0.9,
+    0.25,
+    0.75,
+    0.33,
+    0.67,
+    0.05,
+    0.95,
+    0.4,
+    0.6,
+    0.8,
+]
 #: Deterministic examples every manifold runs in every profile (the strata of the issue #19
 #: review; ``test_ci_examples_cover_every_stratum`` checks that each one is present).
 CI_EXAMPLES = [
@@ -234,8 +267,16 @@ def _strata(seed, speed, log_gaps, fractions, end_angle):
     return {k for k, v in flags.items() if v}
 
 
-STRATA = {"non-zero velocity", "interior queries", "h = 1e-2", "h = 1e2", "near π",
-          "within 1e-6 of π", "near the identity", "whole segment near the identity"}
+STRATA = {
+    "non-zero velocity",
+    "interior queries",
+    "h = 1e-2",
+    "h = 1e2",
+    "near π",
+    "within 1e-6 of π",
+    "near the identity",
+    "whole segment near the identity",
+}
 
 
 def _as_rotations(man, tree):
@@ -250,14 +291,16 @@ def _invariant_errors(name, seed, speed, log_gaps, fractions, end_angle):
     """(what, error, tolerance) of every asserted invariant but local support, and the
     problem's report (for the bitwise check)."""
     man, times, points, vel, new_p, new_v, tq = _problem(
-        name, seed, speed, log_gaps, fractions, end_angle)
+        name, seed, speed, log_gaps, fractions, end_angle
+    )
     r = jax.tree.map(np.asarray, _report(times, points, vel, new_p, new_v, tq, manifold=man, m=M))
     vscale = 1.0 + _max_abs(vel)
     # Θ: the largest angle a component travels on a segment (h ‖v‖); exp on SO(d >= 4) is a
     # scaling and squaring whose rounding grows with it (the thorough run found 1.2e-12 off
     # SO(4) at Θ ≈ 400 rad), so the float64 tolerances are relative to 1 + Θ
-    norms = np.sqrt(sum(np.sum(np.asarray(x).reshape(N, -1) ** 2, -1)
-                        for x in jax.tree.leaves(vel)))
+    norms = np.sqrt(
+        sum(np.sum(np.asarray(x).reshape(N, -1) ** 2, -1) for x in jax.tree.leaves(vel))
+    )
     theta = float(np.max(np.diff(np.asarray(times)) * np.maximum(norms[:-1], norms[1:])))
     # near the cut locus the log's rounding grows like eps/(π − θ) (its derivative, in the
     # velocities, like eps/(π − θ)²; SO(d >= 4) through its square roots), θ the angle of the
@@ -274,8 +317,8 @@ def _invariant_errors(name, seed, speed, log_gaps, fractions, end_angle):
     tol_p = (1.0 + theta) * (1e-12 + 100 * eps / gap)
     tol_v = (1.0 + theta) * vscale * (1e-10 + 100 * eps / gap**2)
     rot = functools.partial(_as_rotations, man)
-    inner = _tmap(lambda a: a[1:N - 1], r["knot_values"])
-    inner_v = _tmap(lambda a: a[1:N - 1], r["knot_velocities"])
+    inner = _tmap(lambda a: a[1 : N - 1], r["knot_values"])
+    inner_v = _tmap(lambda a: a[1 : N - 1], r["knot_velocities"])
     errors = [
         # interpolation conditions (Theorems 4.1, 4.2)
         ("knot values", _diff(rot(r["knot_values"]), rot(points)), tol_p),
@@ -350,18 +393,20 @@ def test_ci_examples_cover_every_stratum(monkeypatch):
     spline is evaluated) includes every ``CI_EXAMPLES`` entry in both property tests, and
     together they reach every stratum of ``STRATA``; the examples run on every manifold,
     SO3 with quaternions included."""
-    assert any(isinstance(m, SO3) and m.representation == "quaternion"
-               for m in MANIFOLDS.values())
+    assert any(isinstance(m, SO3) and m.representation == "quaternion" for m in MANIFOLDS.values())
     assert {type(m) for m in MANIFOLDS.values()} >= {Euclidean, SO3, SO, SE3, Sphere, Product}
     covered = set().union(*(_strata(**ex) for ex in CI_EXAMPLES))
     assert covered == STRATA, STRATA - covered
     module = sys.modules[__name__]
     keys = list(problems)
-    for test, checker in ((functools.partial(test_invariants, name="r3"), "_check_invariants"),
-                          (test_so3_matrix_quaternion_and_body_paths_agree, "_check_paths")):
+    for test, checker in (
+        (functools.partial(test_invariants, name="r3"), "_check_invariants"),
+        (test_so3_matrix_quaternion_and_body_paths_agree, "_check_paths"),
+    ):
         seen = []
-        monkeypatch.setattr(module, checker,
-                            lambda *a, seen=seen: seen.append(dict(zip(keys, a[-5:], strict=True))))
+        monkeypatch.setattr(
+            module, checker, lambda *a, seen=seen: seen.append(dict(zip(keys, a[-5:], strict=True)))
+        )
         test()
         for ex in CI_EXAMPLES:
             assert ex in seen, (checker, ex)

@@ -26,8 +26,15 @@ jax.config.update("jax_enable_x64", True)
 
 def _dense(s, per_segment=400):
     t = np.asarray(s.times)
-    return jnp.asarray(np.concatenate([np.linspace(a, b, per_segment, endpoint=False)
-                                       for a, b in zip(t[:-1], t[1:], strict=True)] + [t[-1:]]))
+    return jnp.asarray(
+        np.concatenate(
+            [
+                np.linspace(a, b, per_segment, endpoint=False)
+                for a, b in zip(t[:-1], t[1:], strict=True)
+            ]
+            + [t[-1:]]
+        )
+    )
 
 
 @pytest.mark.parametrize(("name", "k"), [("SO3", 2), ("R3", 3)])
@@ -38,8 +45,9 @@ def test_uniform_scaling_is_exact(name, k):
     fast = js.retime(s, max_speed=0.5, iterations=0)
     c = float((fast.times[-1] - fast.times[0]) / (s.times[-1] - s.times[0]))
     t = jnp.linspace(s.times[0], s.times[-1], 41)
-    np.testing.assert_allclose(np.asarray(fast(s.times[0] + c * (t - s.times[0]))),
-                               np.asarray(s(t)), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        np.asarray(fast(s.times[0] + c * (t - s.times[0]))), np.asarray(s(t)), rtol=0, atol=1e-12
+    )
 
 
 def test_limits_hold_and_beat_uniform_scaling():
@@ -73,7 +81,8 @@ def test_se3_limits_angular_and_linear():
     q = _dense(fast)
     g, dg = fast(q), fast.derivative(q, 1)
     omega = jax.vmap(lambda a, b: 0.5 * vee3(b[:3, :3] @ a[:3, :3].T - a[:3, :3] @ b[:3, :3].T))(
-        g, dg)
+        g, dg
+    )
     w = float(jnp.max(jnp.linalg.norm(omega, axis=-1)))
     v = float(jnp.max(jnp.linalg.norm(dg[:, :3, 3], axis=-1)))
     assert w <= wmax * (1 + 1e-3) and v <= vmax * (1 + 1e-3), (w, v)
@@ -97,8 +106,9 @@ def test_cli_retime(tmp_path, capsys):
     from jaxspline.io import read_trajectory
 
     src = tmp_path / "a.json"
-    src.write_text('{"manifold": "r2", "times": [0, 1, 2, 3], '
-                   '"points": [[0, 0], [1, 0], [1, 1], [3, 1]]}')
+    src.write_text(
+        '{"manifold": "r2", "times": [0, 1, 2, 3], "points": [[0, 0], [1, 0], [1, 1], [3, 1]]}'
+    )
     out = tmp_path / "o.json"
     assert cli.main(["retime", str(src), "--max-speed", "0.5", "--out", str(out)]) == 0
     printed = capsys.readouterr().out
@@ -106,6 +116,8 @@ def test_cli_retime(tmp_path, capsys):
     back = read_trajectory(out)
     assert back.times[-1] > 3.0 and back.k >= 1
     np.testing.assert_allclose(back.points, [[0, 0], [1, 0], [1, 1], [3, 1]], atol=1e-15)
-    assert cli.main(["retime", str(src), "--max-speed", "fast", "--out",
-                     str(tmp_path / "x.json")]) == 2
+    assert (
+        cli.main(["retime", str(src), "--max-speed", "fast", "--out", str(tmp_path / "x.json")])
+        == 2
+    )
     assert not (tmp_path / "x.json").exists()

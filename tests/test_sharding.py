@@ -74,14 +74,14 @@ SCRIPT = textwrap.dedent(
 
 def test_sharded_equals_single_device_on_4_cpu_devices():
     env = dict(os.environ)
-    env["XLA_FLAGS"] = (env.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=4")
+    env["XLA_FLAGS"] = env.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=4"
     env["JAX_PLATFORMS"] = "cpu"
     proc = subprocess.run(
         [sys.executable, "-c", SCRIPT], capture_output=True, text=True, env=env, timeout=600
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     line = [x for x in proc.stdout.splitlines() if x.startswith("REPORT")][-1]
-    report = json.loads(line[len("REPORT"):])
+    report = json.loads(line[len("REPORT") :])
     assert report["devices"] == 4
     assert report["eval_r3_equal"] and report["eval_so3_equal"]
     if "tune_loss_err" in report:

@@ -432,8 +432,7 @@ def test_component_is_eq32():
     a = S2.project(p, jnp.array([0.3, -0.2, 0.5]))
     for dt in (0.7, -0.4):
         q = p + dt * v + 0.5 * dt * dt * (a - jnp.dot(v, v) * p)
-        np.testing.assert_allclose(S2.component(p, (v, a), dt), q / jnp.linalg.norm(q),
-                                   atol=1e-15)
+        np.testing.assert_allclose(S2.component(p, (v, a), dt), q / jnp.linalg.norm(q), atol=1e-15)
 
 
 # --- Product ---------------------------------------------------------------------------------

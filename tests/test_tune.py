@@ -80,8 +80,11 @@ def test_natural_cubic_lower_bound(capsys):
     seeds = range(4)
     problems = [_problem(seed) for seed in seeds]
     p = problems[0]
-    problems.append(p.replace(velocities=jnp.asarray(
-        np.gradient(np.asarray(p.points), np.asarray(p.times), axis=0))))
+    problems.append(
+        p.replace(
+            velocities=jnp.asarray(np.gradient(np.asarray(p.points), np.asarray(p.times), axis=0))
+        )
+    )
     tuned, hist = _batched_all_velocities(_stack(problems))
     assert bool(jnp.all(hist.converged)) and bool(jnp.all(hist.status == 1))
     # The documented tolerance: 1e-9 max(‖∇₀‖, (1 + |f₀|) / (1 + ‖x₀‖)), x = all velocities.
@@ -128,12 +131,14 @@ def test_no_step_returns_the_input_bitwise():
     the gap parameters (which moved float32 knot times of h = 1e-6 by an ulp and raised
     E ∝ h⁻³; tests/test_edge_matrix.py, case "short")."""
     rng = np.random.default_rng(3)  # the edge matrix's "short" knots, h = 1e-6 first
-    short = js.interpolate(np.array([0, 1e-6, 1, 2], np.float32),
-                           rng.normal(size=(4, 2)).astype(np.float32),
-                           rng.normal(size=(4, 2)).astype(np.float32), m=2)
+    short = js.interpolate(
+        np.array([0, 1e-6, 1, 2], np.float32),
+        rng.normal(size=(4, 2)).astype(np.float32),
+        rng.normal(size=(4, 2)).astype(np.float32),
+        m=2,
+    )
     for s in (_problem(10), short):
-        tuned, hist = js.tune(s, "acceleration", free=("velocities", "times"), steps=80,
-                              rtol=1e30)
+        tuned, hist = js.tune(s, "acceleration", free=("velocities", "times"), steps=80, rtol=1e30)
         assert int(hist.num_steps) == 0
         np.testing.assert_array_equal(tuned.times, s.times)
         np.testing.assert_array_equal(tuned.velocities, s.velocities)
@@ -157,8 +162,7 @@ def test_smoothing_jointly_with_velocities_and_times():
     with velocities and times: the loss at step 0 equals the φ_m energy (1e-12), decreases
     below the velocities + times optimum, and the tuned φ keeps φ(0)=0, φ(1)=1, φ' >= 0."""
     s = _problem(10)
-    tuned, hist = js.tune(s, "acceleration", free=("velocities", "times", "smoothing"),
-                          steps=100)
+    tuned, hist = js.tune(s, "acceleration", free=("velocities", "times", "smoothing"), steps=100)
     _, hist_vt = _tune_velocities_times(s)
     np.testing.assert_allclose(hist.loss[0], js.energy(s, 2), rtol=1e-12)
     assert float(hist.loss[-1]) < float(hist_vt.loss[-1])
@@ -208,16 +212,24 @@ def test_optax_optimizer_and_callbacks():
         calls.append((step, float(loss), float(grad_norm)))
 
     s = _problem(30)
-    _, hist = js.tune(s, "acceleration", free="velocities", optimizer=optax.adam(0.05),
-                      steps=20, callback=callback, every=5)
+    _, hist = js.tune(
+        s,
+        "acceleration",
+        free="velocities",
+        optimizer=optax.adam(0.05),
+        steps=20,
+        callback=callback,
+        every=5,
+    )
     assert float(hist.loss[-1]) < float(hist.loss[0])
     assert [c[0] for c in calls] == [0, 5, 10, 15, 20]
     np.testing.assert_allclose(calls[0][1], hist.loss[0], rtol=1e-12)
 
     calls.clear()
     s32 = _problem(30, dtype=np.float32)
-    tuned, hist = js.tune(s32, "acceleration", free="velocities", steps=20, callback=callback,
-                          every=5)
+    tuned, hist = js.tune(
+        s32, "acceleration", free="velocities", steps=20, callback=callback, every=5
+    )
     assert tuned.velocities.dtype == jnp.float32 and hist.loss.dtype == jnp.float32
     assert float(hist.loss[-1]) < 0.7 * float(hist.loss[0])
     assert float(hist.grad_norm[-1]) <= 1e-5 * float(hist.grad_norm[0])
@@ -258,31 +270,38 @@ def _manifold_problem(man, seed=11, n=5):
     points = man.random_point(key_p, (n,), dtype=jnp.float64)
     if isinstance(man, jm.Sphere):  # neighbours well inside a hemisphere
         points = jax.vmap(lambda p: man.geodesic(jnp.array([0.0, 0.0, 1.0]), p, 0.4))(points)
-    vel = jax.vmap(lambda k, p: man.random_tangent(k, p, 0.7))(jax.random.split(key_v, n),
-                                                               points)
-    return js.interpolate(jnp.arange(n, dtype=jnp.float64) * 0.8, points, vel, m=2,
-                          manifold=man)
+    vel = jax.vmap(lambda k, p: man.random_tangent(k, p, 0.7))(jax.random.split(key_v, n), points)
+    return js.interpolate(jnp.arange(n, dtype=jnp.float64) * 0.8, points, vel, m=2, manifold=man)
 
 
-@pytest.mark.parametrize(("name", "objective"), [
-    (name, objective) for name in ("SO3", "SE3", "S2", "SO3xR3")
-    for objective in ("acceleration", "jerk")
-])
+@pytest.mark.parametrize(
+    ("name", "objective"),
+    [
+        (name, objective)
+        for name in ("SO3", "SE3", "S2", "SO3xR3")
+        for objective in ("acceleration", "jerk")
+    ],
+)
 def test_manifold_tuning(name, objective):
     """Velocities + knot times, 8 L-BFGS steps for a covariant energy on a curved manifold:
     the loss never increases and ends below 90% of the start; the tuned spline passes through
     the unchanged points at the tuned (still increasing) knot times (1e-12), and the loss
     history equals ``js.energy`` of the tuned spline (1e-12 relative)."""
-    man = {"SO3": jm.SO3(), "SE3": jm.SE3(), "S2": jm.Sphere(2),
-           "SO3xR3": jm.Product(jm.SO3(), js.Euclidean(3))}[name]
+    man = {
+        "SO3": jm.SO3(),
+        "SE3": jm.SE3(),
+        "S2": jm.Sphere(2),
+        "SO3xR3": jm.Product(jm.SO3(), js.Euclidean(3)),
+    }[name]
     s = _manifold_problem(man)
     tuned, hist = js.tune(s, objective, free=("velocities", "times"), steps=8)
     loss = np.asarray(hist.loss)
     assert np.all(np.isfinite(loss)) and int(hist.status) != 3
     assert np.all(np.diff(loss) <= 1e-9 * loss[0]) and loss[-1] < 0.9 * loss[0]
     assert np.all(np.diff(np.asarray(tuned.times)) > 0)
-    for got, want in zip(jax.tree.leaves(tuned(tuned.times)), jax.tree.leaves(s.points),
-                         strict=True):
+    for got, want in zip(
+        jax.tree.leaves(tuned(tuned.times)), jax.tree.leaves(s.points), strict=True
+    ):
         np.testing.assert_allclose(got, want, atol=1e-12)
     order = {"acceleration": 2, "jerk": 3}[objective]
     final = float(js.energy(tuned, order))
@@ -295,8 +314,9 @@ def test_free_accelerations_on_so3():
     start; the points stay exact (1e-12) and the tuned spline's velocity derivatives at the
     knots are the tuned accelerations (1e-10); the end frames are untouched."""
     s = _manifold_problem(jm.SO3())
-    s = js.interpolate(s.times, s.points, s.velocities, jnp.zeros_like(s.velocities), m=3,
-                       manifold=s.manifold)
+    s = js.interpolate(
+        s.times, s.points, s.velocities, jnp.zeros_like(s.velocities), m=3, manifold=s.manifold
+    )
     tuned, hist = js.tune(s, "jerk", free=("velocities", "accelerations"), steps=8)
     loss = np.asarray(hist.loss)
     assert np.all(np.isfinite(loss)) and int(hist.status) != 3

@@ -231,8 +231,11 @@ class MatrixLieGroup(Manifold):
             for j in range(1, n + 1):
                 if len(T) == j:
                     T.append([None] * K)
-                terms = [br(a[i - 1], T[j - 1][n - i]) for i in range(1, n + 1)
-                         if T[j - 1][n - i] is not None and not (j == 1 and i == 1 and n == 1)]
+                terms = [
+                    br(a[i - 1], T[j - 1][n - i])
+                    for i in range(1, n + 1)
+                    if T[j - 1][n - i] is not None and not (j == 1 and i == 1 and n == 1)
+                ]
                 if terms:
                     T[j][n] = functools.reduce(lambda x, y: tmap(jnp.add, x, y), terms)
             total = w[n]

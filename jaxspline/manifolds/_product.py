@@ -191,15 +191,18 @@ class Product(Manifold):
 
     def from_normal_coordinates(self, a):
         """Factor by factor (``a[j][i]``: order j + 1, factor i)."""
-        per = [f.from_normal_coordinates(tuple(x[i] for x in a))
-               for i, f in enumerate(self.factors)]
+        per = [
+            f.from_normal_coordinates(tuple(x[i] for x in a)) for i, f in enumerate(self.factors)
+        ]
         return tuple(tuple(d[j] for d in per) for j in range(len(a)))
 
     def derivatives_error(self, p, derivatives):
         """The largest of the factors' errors of their frame data."""
         p = self._check(p, "p")
-        errors = [f.derivatives_error(pi, tuple(d[i] for d in derivatives))
-                  for i, (f, pi) in enumerate(zip(self.factors, p, strict=True))]
+        errors = [
+            f.derivatives_error(pi, tuple(d[i] for d in derivatives))
+            for i, (f, pi) in enumerate(zip(self.factors, p, strict=True))
+        ]
         return functools.reduce(jnp.maximum, errors)
 
     def tangent_error(self, p, v):

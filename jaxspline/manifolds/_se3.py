@@ -136,9 +136,7 @@ def se3_exp(xi: Array) -> Array:
     big_omega = hat3(omega)
     omega_sq = omega[:, None] * omega[None, :] - t2 * eye
     vmat = (
-        eye
-        + one_minus_cos_over_sq_sqrt(t2) * big_omega
-        + x_minus_sin_over_cube_sqrt(t2) * omega_sq
+        eye + one_minus_cos_over_sq_sqrt(t2) * big_omega + x_minus_sin_over_cube_sqrt(t2) * omega_sq
     )
     return _homogeneous(so3_exp(omega), matmul(vmat, v))
 
@@ -197,8 +195,9 @@ class SE3(MatrixLieGroup):
         return (*cross_columns(w1, w2), *(p - q for p, q in zip(a, b, strict=True)))
 
     def bracket(self, x, y):
-        cols = self.bracket_columns(tuple(x[..., i] for i in range(6)),
-                                    tuple(y[..., i] for i in range(6)))
+        cols = self.bracket_columns(
+            tuple(x[..., i] for i in range(6)), tuple(y[..., i] for i in range(6))
+        )
         return jnp.stack(cols, axis=-1)
 
     def project_algebra(self, a):

@@ -457,4 +457,3 @@ class SO3(MatrixLieGroup):
         if self._quat:
             return jnp.abs(jnp.sqrt(jnp.sum(p * p)) - 1.0)
         return rotation_error(p)
-

@@ -72,8 +72,9 @@ def _pair_table():
     for a in range(4):
         for b in range(4):
             for j in range(4):  # column j of M(e_a, e_b) is e_a ⊗ e_j ⊗ conj(e_b)
-                col = qmul_columns(qmul_columns(tuple(basis[a]), tuple(basis[j])),
-                                   qconj_columns(tuple(basis[b])))
+                col = qmul_columns(
+                    qmul_columns(tuple(basis[a]), tuple(basis[j])), qconj_columns(tuple(basis[b]))
+                )
                 for i in range(4):
                     if col[i] != 0:
                         table[i][j].append((a, b, float(col[i])))
@@ -85,8 +86,7 @@ def pair_matrix_columns(pair: tuple) -> tuple:
     x ↦ l ⊗ x ⊗ r̄ (a tuple of four tuples of four columns)."""
     l, r = pair
     return tuple(
-        tuple(sum(s * l[a] * r[b] for a, b, s in entry) for entry in row)
-        for row in _pair_table()
+        tuple(sum(s * l[a] * r[b] for a, b, s in entry) for entry in row) for row in _pair_table()
     )
 
 
@@ -105,7 +105,8 @@ def matrix_pair_columns(rows: tuple) -> tuple:
             for a, b, s in entry:
                 assoc[a][b] = assoc[a][b] + s * rows[i][j]
     c0, c1, c2, _ = first_largest(
-        tuple(sum(assoc[a][b] * assoc[a][b] for a in range(4)) for b in range(4)))
+        tuple(sum(assoc[a][b] * assoc[a][b] for a in range(4)) for b in range(4))
+    )
     pick = lambda cs: jnp.where(c0, cs[0], jnp.where(c1, cs[1], jnp.where(c2, cs[2], cs[3])))  # noqa: E731
     l = safe_normalize_columns(tuple(pick(assoc[a]) for a in range(4)))
     r = safe_normalize_columns(tuple(sum(assoc[a][b] * l[a] for a in range(4)) for b in range(4)))
@@ -121,8 +122,14 @@ def algebra_pair_columns(xi: tuple) -> tuple:
 def pair_algebra_columns(uv: tuple) -> tuple:
     """Inverse of :func:`algebra_pair_columns`: (u, v) -> ξ (six columns)."""
     (u1, u2, u3), (v1, v2, v3) = uv
-    return (0.5 * (u1 + v1), 0.5 * (u2 + v2), 0.5 * (u3 + v3),
-            0.5 * (u3 - v3), 0.5 * (v2 - u2), 0.5 * (u1 - v1))
+    return (
+        0.5 * (u1 + v1),
+        0.5 * (u2 + v2),
+        0.5 * (u3 + v3),
+        0.5 * (u3 - v3),
+        0.5 * (v2 - u2),
+        0.5 * (u1 - v1),
+    )
 
 
 def pair_bracket_columns(x: tuple, y: tuple) -> tuple:

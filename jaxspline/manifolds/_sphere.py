@@ -109,8 +109,9 @@ class Sphere(Manifold):
         if not isinstance(self.d, int) or isinstance(self.d, bool) or self.d < 1:
             raise ValueError(f"Sphere: `d` must be a positive integer; got {self.d!r}")
         if self.convention not in _CONVENTIONS:
-            raise ValueError(f"Sphere: `convention` must be one of {_CONVENTIONS}; "
-                             f"got {self.convention!r}")
+            raise ValueError(
+                f"Sphere: `convention` must be one of {_CONVENTIONS}; got {self.convention!r}"
+            )
 
     def __repr__(self):
         extra = "" if self.convention == "ambient" else f", convention={self.convention!r}"
@@ -198,10 +199,12 @@ class Sphere(Manifold):
         b = w * sinc_sqrt(w * w * theta2_safe) / denom
         sin_pw, cos_pw = sincos(math.pi * w)
         e = self._cut_direction(p)
-        return _normalize(tuple(
-            jnp.where(cut, cos_pw * pi + sin_pw * ei + w * (pi + qi), a * pi + b * qi)
-            for pi, qi, ei in zip(p, q, e, strict=True)
-        ))
+        return _normalize(
+            tuple(
+                jnp.where(cut, cos_pw * pi + sin_pw * ei + w * (pi + qi), a * pi + b * qi)
+                for pi, qi, ei in zip(p, q, e, strict=True)
+            )
+        )
 
     def ambient_jet_columns(self, p, derivatives):
         """The ambient derivatives (x_1, ..., x_K) at p of the curves on the sphere with the
