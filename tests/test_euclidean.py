@@ -2,6 +2,7 @@
 
 import math
 
+import chex
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -227,7 +228,7 @@ def test_gradients_wrt_points_derivatives_times():
     args = tuple(jnp.asarray(x) for x in (times, points, derivs[0], derivs[1]))
     check_grads(loss, args, order=1, modes=("fwd", "rev"), eps=1e-5, atol=1e-6, rtol=1e-6)
     g = jax.grad(loss, argnums=(0, 1, 2, 3))(*args)
-    assert all(np.all(np.isfinite(x)) for x in g)
+    chex.assert_tree_all_finite(g)
 
 
 def test_float32_runs_finite():

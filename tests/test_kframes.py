@@ -24,6 +24,7 @@ Magnus recurrence. Claims and tolerances:
 import functools
 import math
 
+import chex
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -222,12 +223,10 @@ def test_edge_inputs_finite(dtype):
         t = jnp.concatenate([times, jnp.linspace(times[0], times[-1], 7)])
         return jnp.sum(s.velocity_derivative(t, 2) ** 2) + jnp.sum(s(t))  # jerk: the top order
 
-    for case, (times, points, zero) in _edge_frames(dtype).items():
+    for times, points, zero in _edge_frames(dtype).values():
         derivs = (zero, zero, zero)
         val, grads = jax.value_and_grad(loss)(derivs, times, points)
-        assert np.isfinite(float(val)), case
-        for g in grads:
-            assert np.all(np.isfinite(np.asarray(g))), case
+        chex.assert_tree_all_finite((val, grads))
 
 
 def test_product_factors_take_their_own_derivatives():
@@ -454,15 +453,13 @@ def test_sphere_edge_inputs_finite(dtype):
         return jnp.sum(s.derivative(t, 3) ** 2) + jnp.sum(s(t))
 
     zero = jnp.zeros((3, 3), dtype)
-    for case, points in cases.items():
+    for points in cases.values():
         for derivs in (
             (zero, zero, zero),
             (zero, jnp.broadcast_to(jnp.array([0.0, 1.0, 0.0], dtype), (3, 3)), zero),
         ):
             val, grads = jax.value_and_grad(loss)(derivs, times, points)
-            assert np.isfinite(float(val)), case
-            for g in grads:
-                assert np.all(np.isfinite(np.asarray(g))), case
+            chex.assert_tree_all_finite((val, grads))
 
 
 def test_sphere_tune_free_accelerations():

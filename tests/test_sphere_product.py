@@ -8,6 +8,7 @@ one jit per dtype to keep compile counts low.
 
 import math
 
+import chex
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -18,10 +19,6 @@ from scipy.spatial import geometric_slerp
 from jaxspline.manifolds import Euclidean, Product, Sphere
 
 S2 = Sphere(2)
-
-
-def _finite(tree):
-    return all(bool(jnp.all(jnp.isfinite(x))) for x in jax.tree.leaves(tree))
 
 
 def _generic_pairs(n=16, d=2, seed=0, max_angle=3.0):
@@ -193,10 +190,10 @@ def test_second_derivatives_in_q_at_p_equals_q():
     hess = jax.jacfwd(jax.jacfwd(lambda q: S2.geodesic(p, q, 0.3)))
     hess_log = jax.jacfwd(jax.jacfwd(lambda q: S2.log(p, q)))
     h0, h1 = hess(p), hess(near)
-    assert _finite((h0, h1))
+    chex.assert_tree_all_finite((h0, h1))
     np.testing.assert_allclose(h0, h1, atol=1e-4)
     l0, l1 = hess_log(p), hess_log(near)
-    assert _finite((l0, l1))
+    chex.assert_tree_all_finite((l0, l1))
     np.testing.assert_allclose(l0, l1, atol=1e-4)
 
 
@@ -266,8 +263,8 @@ def test_edge_inputs_finite(dtype):
     assert geo.dtype == dtype and lg.dtype == dtype
     tol = 1e-14 if dtype == jnp.float64 else 1e-6
     for i, name in enumerate(names):
-        assert _finite((geo[i], lg[i])), name
-        assert _finite(jax.tree.map(lambda x, i=i: x[i], grads)), name
+        chex.assert_tree_all_finite((geo[i], lg[i]))
+        chex.assert_tree_all_finite(jax.tree.map(lambda x, i=i: x[i], grads))
         np.testing.assert_allclose(jnp.linalg.norm(geo[i], axis=-1), 1.0, atol=tol, err_msg=name)
         # Endpoints are exact (to rounding), on the cut locus too; inputs are normalised.
         p_hat = P[i] / jnp.linalg.norm(P[i])
@@ -310,7 +307,7 @@ def test_exp_edge_inputs():
             return S2.exp(pp, v), jax.jacfwd(S2.exp, argnums=(0, 1))(pp, v)
 
         out, (jp, jv) = jax.jit(jax.vmap(one))(ss)
-        assert _finite((out, jp, jv))
+        chex.assert_tree_all_finite((out, jp, jv))
         np.testing.assert_allclose(jnp.linalg.norm(out, axis=-1), 1.0, atol=1e-6)
         np.testing.assert_allclose(out[0], pp, atol=0)
         np.testing.assert_allclose(jv[0] @ tt, tt, atol=1e-7)  # d exp(p, ·) at 0 = id on T_p
@@ -540,7 +537,7 @@ def test_product_grads_finite_at_edges():
     f = lambda a, b: sum(jnp.sum(y**2) for y in PROD.geodesic(a, b, 0.3))  # noqa: E731
     for q in ((g, x), (-g, x + 1.0)):
         grads = jax.grad(f, argnums=(0, 1))((g, x), q)
-        assert _finite(grads)
+        chex.assert_tree_all_finite(grads)
     check_grads(lambda a, b: PROD.log(a, b), ((g, x), (S2.exp(g, jnp.cross(g, x) / 20), -x)), 1)
 
 
@@ -564,7 +561,7 @@ def test_product_with_so3_factor():
     np.testing.assert_allclose(rt[0], q[0], atol=1e-10)
     np.testing.assert_allclose(rt[1], q[1], atol=1e-12)
     grads = jax.grad(lambda a: jnp.sum(M.geodesic(a, p1, 0.3)[0]))(p0)
-    assert _finite(grads)
+    chex.assert_tree_all_finite(grads)
 
 
 def test_rigid_body_spline_through_engine():
