@@ -2,46 +2,12 @@
 float32 robustness tests pass explicit float32 arrays."""
 
 import os
-import shutil
-import tempfile
 
 import jax
 import pytest
 from hypothesis import HealthCheck, settings
 
 jax.config.update("jax_enable_x64", True)
-
-#: XLA programs that compile for longer than this (seconds) go into the session's cache.
-_CACHE_MIN_COMPILE_S = "0.2"
-
-
-def pytest_configure(config):
-    """One persistent XLA compilation cache per test session, empty at its start.
-
-    Each test module drops JAX's in-memory caches when it ends (below), the xdist workers,
-    the notebook kernels and the subprocesses the CLI and benchmark tests start each compile
-    for themselves, and many of their programs are the same (a manifold's evaluation, a
-    tune's loop). The session's controller makes a fresh directory and passes it on through
-    the environment (``JAX_COMPILATION_CACHE_DIR``), so a program compiled once is loaded
-    from disk everywhere else in the session. It starts empty, so every program is still
-    compiled at least once per run, and the directory is removed when the session ends. A
-    cache directory the caller set already is used as it is."""
-    if "JAX_COMPILATION_CACHE_DIR" not in os.environ and not hasattr(config, "workerinput"):
-        os.environ["JAX_COMPILATION_CACHE_DIR"] = tempfile.mkdtemp(prefix="jaxspline-xla-")
-        os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", _CACHE_MIN_COMPILE_S)
-        config._jaxspline_cache_dir = os.environ["JAX_COMPILATION_CACHE_DIR"]
-    jax.config.update("jax_compilation_cache_dir", os.environ["JAX_COMPILATION_CACHE_DIR"])
-    jax.config.update(
-        "jax_persistent_cache_min_compile_time_secs",
-        float(os.environ.get("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", _CACHE_MIN_COMPILE_S)),
-    )
-
-
-def pytest_unconfigure(config):
-    path = getattr(config, "_jaxspline_cache_dir", None)
-    if path is not None:
-        shutil.rmtree(path, ignore_errors=True)
-
 
 # "ci": 10 derandomized draws per property test, after the deterministic CI_EXAMPLES of
 # tests/test_properties.py (the edge strata, run in every profile); "thorough": 12000 draws per
