@@ -6,14 +6,15 @@ are stated at each assertion; the shared ones are:
 
 * ``TIGHT = 1e-12``: float64 identities (round trips).
 * ``SCIPY = 3e-14``: float64 agreement with scipy on generic inputs (SO3 Rotation, SO(d)
-  expm/logm), the number README states; SE3 against expm/logm ``SE3_SCIPY = 1e-13`` times
+  expm; the SO(d) log against the exact logarithm the rotation is built from), the number
+  README states; SE3 against expm/logm ``SE3_SCIPY = 1e-13`` times
   max(1, the largest entry) (translations up to ~10).
 * ``F32 = 2e-6``: float32 values of O(1) quantities; ``SCIPY_F32 = 4e-6``: float32 against
   scipy on generic inputs (README), SE3 times max(1, the largest entry).
 
 Edge inputs are evaluated in batches under one ``jit(vmap(...))`` each, to keep the number
 of compilations small. ``python tests/test_lie_groups.py`` prints the SO(d) log accuracy
-table (vs scipy.linalg.logm) quoted in the docstring of ``log_orthogonal``.
+table (vs the exact logarithm) quoted in the docstring of ``log_orthogonal``.
 """
 
 import dataclasses
@@ -884,19 +885,21 @@ def _logm_cases(d, delta, rng, n=6):
         angles = rng.uniform(-np.pi + 0.05, np.pi - 0.05, d // 2)
         if delta is not None:
             angles[0] = np.pi - delta
-        r, _ = _rot_angles(d, angles, rng)
+        r, log = _rot_angles(d, angles, rng)
         rs.append(r)
-        logs.append(sl.logm(r).real)
+        logs.append(log)
     return np.array(rs), np.array(logs)
 
 
-LOGM_TOL = {  # (float64, float32) max-entry error vs scipy.linalg.logm
+# The reference is the logarithm the rotation was built from (exact up to the rounding of expm),
+# not scipy.linalg.logm: at d = 8 logm's own error reaches 2e-14 on these cases, half the bound.
+LOGM_TOL = {  # (float64, float32) max-entry error vs the exact logarithm
     None: (3e-14, 4e-6),  # generic rotations with angles in (−π + 0.05, π − 0.05)
     1e-3: (3e-12, 1e-4),  # one angle π − 1e-3 (errors ~ eps/(π − θ))
 }
 
 
-def test_log_orthogonal_against_scipy_logm():
+def test_log_orthogonal_against_the_exact_logarithm():
     rng = np.random.default_rng(14)
     f = jax.jit(jax.vmap(log_orthogonal))
     for d in range(2, 9):  # 20 rotations per cell: `python tests/test_lie_groups.py`
@@ -1106,9 +1109,9 @@ def test_so4_quaternion_pairs():
 
 
 def _accuracy_table():
-    """The SO(d) log accuracy table (max entry error vs scipy.linalg.logm)."""
+    """The SO(d) log accuracy table (max entry error vs the exact logarithm)."""
     rng = np.random.default_rng(0)
-    print("max |log_orthogonal(R) - scipy.linalg.logm(R)| over 20 rotations per cell")
+    print("max |log_orthogonal(R) - log R| (R = expm of a known logarithm), 20 rotations per cell")
     print("case          dtype    " + " ".join(f"d={d:<6d}" for d in range(2, 9)))
     cases = [
         ("generic", None),
