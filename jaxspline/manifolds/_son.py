@@ -155,10 +155,10 @@ def log_orthogonal(r: Array, *, return_margin: bool = False):
     iteration counts; no data-dependent loops).
 
     Accuracy: max entry error vs the exact logarithm (R = expm(L) for a known principal L)
-    over d = 2..8, 20 random rotations per d (``python tests/test_lie_groups.py``). Near angle π it grows like eps/(π − θ):
-    the principal log of a matrix that is a rotation only up to rounding is that
-    ill-conditioned near an eigenvalue −1 (the square root of I + R amplifies the
-    non-orthogonal part of the rounding error by 1/σ_min(I + R)):
+    over d = 2..8, 20 random rotations per d (``python tests/test_lie_groups.py``). Near
+    angle π it grows like eps/(π − θ): the principal log of a matrix that is a rotation only
+    up to rounding is that ill-conditioned near an eigenvalue −1 (the square root of I + R
+    amplifies the non-orthogonal part of the rounding error by 1/σ_min(I + R)):
 
     ======================  =========  =========
     largest angle θ         float64    float32
