@@ -14,6 +14,8 @@ from ._fast import sample_uniform as sample_uniform
 from ._fast import uniform_times as uniform_times
 from ._fit import FitInfo as FitInfo
 from ._fit import fit as fit
+from ._minimize import LBFGS as LBFGS
+from ._minimize import TuneStatus as TuneStatus
 from ._objectives import OBJECTIVES as OBJECTIVES
 from ._objectives import acceleration_limit_penalty as acceleration_limit_penalty
 from ._objectives import arc_length as arc_length
@@ -55,6 +57,7 @@ __all__ = [
     "COMPILER_OPTIONS",
     "Euclidean",
     "FitInfo",
+    "LBFGS",
     "Manifold",
     "OBJECTIVES",
     "Product",
@@ -66,6 +69,7 @@ __all__ = [
     "Sphere",
     "Spline",
     "TuneHistory",
+    "TuneStatus",
     "acceleration_limit_penalty",
     "arc_length",
     "batch_mesh",

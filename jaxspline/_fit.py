@@ -39,9 +39,9 @@ import numpy as np
 
 from ._compile import LOOP_COMPILER_OPTIONS, jit
 from ._estimate import estimate_derivatives
+from ._minimize import LBFGS, minimize
 from ._objectives import energy
 from ._spline import as_arrays, interpolate
-from ._tune import _LBFGS, _lbfgs_loop
 from ._two_step import segment_point
 from .manifolds import Euclidean, Product, Sphere
 
@@ -180,18 +180,17 @@ def _run(
     if auto_delta:  # δ from the starting residuals: 1.345 × the MAD-consistent scale
         start = jnp.sqrt(jnp.sum(residual_sq(build(params0)), axis=1))
         delta = jnp.maximum(1.345 * 1.4826 * jnp.median(start), jnp.finfo(start.dtype).tiny)
-    c = _lbfgs_loop(
+    x, history = minimize(
         loss,
         params0,
+        LBFGS(),
         steps,
         rtol,
         jnp.zeros((), knots.dtype),
         jnp.asarray(np.sqrt(np.finfo(np.float64).eps), knots.dtype),
-        None,
-        _LBFGS(),
     )
-    s0, s1 = build(params0), build(c["x"])
-    return s1, c["loss"], c["converged"], c["k"], residual_sq(s0), residual_sq(s1)
+    s0, s1 = build(params0), build(x)
+    return s1, history.loss, history.converged, history.num_steps, residual_sq(s0), residual_sq(s1)
 
 
 def fit(

@@ -20,11 +20,13 @@ condition (the points at the knot times) exact by construction:
   (:func:`jaxspline.learnable_smoothing`); a spline with the paper's φ_m is first converted to
   that family with params [1, 0, ..., 0] (the same φ) of degree ``smoothing_degree``.
 
-The whole optimisation is one ``jax.jit`` program (a ``lax.while_loop`` for the default L-BFGS,
-a ``lax.scan`` over ``steps`` for an optax optimizer), compiled once per (objective, free set,
-optimizer, steps, reporting period, shapes): objectives given by name map to module-level
+The whole optimisation is one ``jax.jit`` program: :func:`jaxspline._minimize.minimize`, one
+``lax.while_loop`` for the default :class:`~jaxspline.LBFGS` and for any optax optimizer, whose
+body evaluates the objective's value and gradient once. It is compiled once per (objective, free
+set, optimizer, steps, reporting period, shapes): objectives given by name map to module-level
 functions, so repeated calls reuse the compiled loop. A user callable or optimizer is a static
-argument: pass the *same* object to reuse the compilation.
+argument: pass the *same* object (or equal :class:`~jaxspline.LBFGS` settings) to reuse the
+compilation.
 """
 
 from __future__ import annotations
@@ -41,12 +43,13 @@ import numpy as np
 import optax
 
 from ._compile import LOOP_COMPILER_OPTIONS, jit
+from ._minimize import LBFGS, TuneHistory, minimize
 from ._objectives import get_objective
 from ._smoothing import Smoothing, smoothing
 from ._spline import Spline, _is_concrete
 from .manifolds._euclidean import Euclidean
 
-__all__ = ["tune", "TuneHistory", "FREE_PARAMETERS"]
+__all__ = ["tune", "TuneHistory", "FREE_PARAMETERS"]  # TuneHistory: from ._minimize
 
 #: Names accepted in ``free`` (besides ``"derivatives_3"``, ``"derivatives_4"``, ...: the
 #: frame derivatives of those orders, named as in the frame files).
@@ -63,31 +66,6 @@ def _derivative_order(name: str) -> int | None:
     if match and int(match.group(1)) >= 3:
         return int(match.group(1))
     return None
-
-
-class TuneHistory(NamedTuple):
-    """Per-step record of a :func:`tune` run (a pytree; batched under ``jax.vmap``).
-
-    Attributes:
-      loss: ``(steps + 1,)``: the objective after k steps, k = 0..steps (``loss[0]`` is the
-        initial value, ``loss[-1]`` that of the returned spline).
-      grad_norm: ``(steps + 1,)``: the global L2 norm of the gradient w.r.t. the free
-        parameters, at the same iterates.
-      num_steps: ``()`` int: the number of steps that updated the parameters (the loop
-        stops early once converged; later entries of ``loss`` repeat the final value).
-      converged: ``()`` bool: ``status`` is 1, or 2 with the last step's decrease of the
-        objective below ``ftol`` (1 + |f|) (no further decrease is possible in floating point:
-        scipy's L-BFGS-B reports this as convergence too).
-      status: ``()`` int: why the loop stopped: 0 ``steps`` reached, 1 gradient tolerance
-        met, 2 the line search found no decrease (default optimizer only), 3 a non-finite
-        objective or gradient (the last finite iterate is returned).
-    """
-
-    loss: Any
-    grad_norm: Any
-    num_steps: Any
-    converged: Any
-    status: Any
 
 
 # --- parameterization ----------------------------------------------------------------------
@@ -237,230 +215,6 @@ def _make_bar(progress, steps):
 # --- the jitted loops -----------------------------------------------------------------------
 
 
-class _LBFGS(NamedTuple):
-    """Settings of the default optimizer (hashable: a static argument of the jitted loop)."""
-
-    memory_size: int = 10
-    max_linesearch_steps: int = 30
-    c1: float = 1e-4
-    c2: float = 0.9
-
-
-def _tree_where(pred, a, b):
-    return jax.tree.map(lambda x, y: jnp.where(pred, x, y), a, b)
-
-
-def _all_finite(tree):
-    leaves = [jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(tree)]
-    return jnp.all(jnp.stack(leaves)) if leaves else jnp.ones((), bool)
-
-
-def _threshold(rtol, atol, f0, g0norm, x0):
-    """Gradient tolerance atol + rtol · max(‖∇f(x₀)‖, (1 + |f(x₀)|) / (1 + ‖x₀‖)): relative to
-    the initial gradient, but with a floor on the natural gradient scale |f|/‖x‖ so that an
-    initial point that is already optimal counts as converged."""
-    xnorm = optax.tree_utils.tree_norm(x0)
-    scale = jnp.maximum(g0norm, (1.0 + jnp.abs(f0)) / (1.0 + xnorm))
-    return atol + rtol * scale
-
-
-def _lbfgs_loop(loss, params0, steps, rtol, atol, ftol, report, settings: _LBFGS):
-    """L-BFGS (optax.scale_by_lbfgs directions) with a weak-Wolfe line search by bisection and
-    expansion, written as ONE ``lax.while_loop`` whose body evaluates ``value_and_grad(loss)``
-    exactly once (the initial point and every line-search trial share that call site).
-
-    Compared with ``optax.lbfgs()`` + zoom line search (whose jitted step holds three copies of
-    the objective's value-and-gradient program: two zoom branches and the
-    ``value_and_grad_from_state`` fallback), this compiles the objective once, which matters
-    for manifold objectives (the covariant acceleration is a second-order forward-mode program
-    whose gradient is ~10^4 HLO ops); under ``vmap`` it also evaluates once per trial.
-
-    Each line search starts at α = 1 (optax's first direction has norm <= 1), halves the
-    bracket when the Armijo condition f(x+αd) <= f + c1 α ∇f·d fails (or the value is not
-    finite; near the roundoff floor Hager–Zhang's approximate decrease test is accepted too),
-    doubles α (or bisects) when the curvature condition ∇f(x+αd)·d >= c2 ∇f·d fails, and
-    accepts when both hold, so y·s > 0 for every memory pair. It stops when the gradient
-    criterion holds, after ``steps`` accepted steps, or when a line search fails
-    (``max_linesearch_steps`` trials: in practice only at the roundoff floor).
-    """
-    vg = jax.value_and_grad(loss)
-    direction = optax.scale_by_lbfgs(memory_size=settings.memory_size)
-    vdot, norm = optax.tree_utils.tree_vdot, optax.tree_utils.tree_norm
-    zeros = optax.tree_utils.tree_zeros_like(params0)
-    # The loss is carried in the parameters' dtype (no trace of the objective to find its
-    # own: that trace costs as much as the loop's).
-    pdt = jnp.result_type(*jax.tree.leaves(params0))
-    inf = jnp.asarray(jnp.inf, pdt)
-    nan_hist = jnp.full((steps + 1,), jnp.nan, pdt)
-    carry0 = dict(
-        x=params0,
-        f=inf,
-        g=zeros,
-        d=zeros,
-        gd=jnp.zeros((), pdt),
-        lb=direction.init(params0),
-        alpha=jnp.zeros((), pdt),
-        lo=jnp.zeros((), pdt),
-        hi=jnp.asarray(jnp.inf, pdt),
-        ls=jnp.zeros((), jnp.int32),
-        k=jnp.zeros((), jnp.int32),
-        started=jnp.zeros((), bool),
-        done=jnp.asarray(steps == 0),
-        status=jnp.zeros((), jnp.int32),
-        df=inf,
-        threshold=jnp.zeros((), pdt),
-        loss=nan_hist,
-        gnorm=nan_hist,
-    )
-    if steps == 0:
-        f, g = vg(params0)
-        f = f.astype(pdt)
-        gn = norm(g)
-        ok = gn <= _threshold(rtol, atol, f, gn, params0)
-        carry0.update(
-            f=f,
-            g=g,
-            loss=nan_hist.at[0].set(f),
-            gnorm=nan_hist.at[0].set(gn),
-            status=jnp.where(ok, 1, 0).astype(jnp.int32),
-            converged=ok,
-        )
-        return carry0
-
-    def body(c):
-        xt = jax.tree.map(lambda x, d: x + c["alpha"] * d, c["x"], c["d"])
-        ft, gt = vg(xt)
-        ft = ft.astype(pdt)
-        finite = jnp.isfinite(ft) & _all_finite(gt)
-        gtd = vdot(gt, c["d"])
-        started = c["started"]
-        # Armijo, or near the roundoff floor the approximate-Wolfe decrease test of Hager &
-        # Zhang (2005): f(x+αd) <= f + ε|f| and ∇f(x+αd)·d <= (2 c1 − 1) ∇f·d.
-        eps_f = 100.0 * jnp.finfo(pdt).eps * jnp.abs(c["f"])
-        armijo = finite & (
-            (ft <= c["f"] + settings.c1 * c["alpha"] * c["gd"])
-            | ((ft <= c["f"] + eps_f) & (gtd <= (2.0 * settings.c1 - 1.0) * c["gd"]))
-        )
-        curvature = gtd >= settings.c2 * c["gd"]
-        accept = started & armijo & curvature
-        take = ~started | accept  # a new iterate: the initial point or an accepted trial
-        too_long = started & ~armijo
-        too_short = started & armijo & ~curvature
-        ls = c["ls"] + 1
-        failed = started & ~accept & (ls >= settings.max_linesearch_steps)
-
-        # The new iterate (used where `take`).
-        gnorm = norm(gt)
-        threshold = jnp.where(started, c["threshold"], _threshold(rtol, atol, ft, gnorm, xt))
-        k = jnp.where(started, c["k"] + 1, 0)
-        converged = finite & (gnorm <= threshold)
-        status = jnp.where(converged, 1, jnp.where(finite, 0, 3)).astype(jnp.int32)
-        u, lb = direction.update(gt, c["lb"], xt)
-        d = jax.tree.map(jnp.negative, u)
-        gd = vdot(gt, d)
-        descent = gd < 0
-        d = _tree_where(descent, d, jax.tree.map(jnp.negative, gt))
-        gd = jnp.where(descent, gd, -(gnorm**2))
-        one = jnp.ones((), pdt)
-        new = dict(
-            x=xt,
-            f=ft,
-            g=gt,
-            d=d,
-            gd=gd,
-            lb=lb,
-            alpha=one,
-            lo=jnp.zeros((), pdt),
-            hi=jnp.asarray(jnp.inf, pdt),
-            ls=jnp.zeros((), jnp.int32),
-            k=k,
-            started=jnp.ones((), bool),
-            done=converged | (k >= steps) | ~finite,
-            status=status,
-            df=jnp.where(started, c["f"] - ft, inf),
-            threshold=threshold,
-            loss=c["loss"].at[k].set(ft),
-            gnorm=c["gnorm"].at[k].set(gnorm),
-        )
-        # A rejected trial: shrink or expand the step.
-        lo = jnp.where(too_short, c["alpha"], c["lo"])
-        hi = jnp.where(too_long, c["alpha"], c["hi"])
-        alpha = jnp.where(jnp.isinf(hi), 2.0 * c["alpha"], 0.5 * (lo + hi))
-        old = dict(
-            c,
-            alpha=alpha,
-            lo=lo,
-            hi=hi,
-            ls=ls,
-            done=failed,
-            status=jnp.where(failed, 2, c["status"]).astype(jnp.int32),
-        )
-        out = jax.tree.map(lambda a, b: jnp.where(take, a, b), new, old)
-        if report is not None:
-            report(take & (k % report.every == 0), k, ft, gnorm)
-        return out
-
-    c = jax.lax.while_loop(lambda c: ~c["done"], body, carry0)
-    stalled = (c["status"] == 2) & (c["df"] <= ftol * (1.0 + jnp.abs(c["f"])))
-    c["converged"] = (c["status"] == 1) | stalled
-    # Steps after an early stop repeat the final values.
-    idx = jnp.arange(steps + 1)
-    c["loss"] = jnp.where(idx > c["k"], c["f"], c["loss"])
-    c["gnorm"] = jnp.where(idx > c["k"], norm(c["g"]), c["gnorm"])
-    return c
-
-
-def _optax_loop(loss, params0, steps, rtol, atol, report, optimizer):
-    """A ``lax.scan`` of ``steps`` steps of a user optax optimizer (one value_and_grad per step;
-    extra arguments value/grad/value_fn are passed, so ``optax.lbfgs()`` works too).
-
-    The scan runs ``steps + 1`` iterations and the last one only evaluates the final point, so
-    the objective's value-and-gradient is compiled once (in the scan body), not a second time
-    after it."""
-    vg = jax.value_and_grad(loss)
-    opt = optax.with_extra_args_support(optimizer)
-    norm = optax.tree_utils.tree_norm
-
-    def body(c, i):
-        f, g = vg(c["x"])
-        gnorm = norm(g)
-        finite = jnp.isfinite(f) & _all_finite(g)
-        threshold = jnp.where(i == 0, _threshold(rtol, atol, f, gnorm, c["x"]), c["threshold"])
-        converged = finite & (gnorm <= threshold)
-        stop = c["done"] | converged | ~finite | (i == steps)  # the last: evaluation only
-        # A non-finite iterate: go back to the previous one.
-        x = _tree_where(finite, c["x"], c["prev"])
-        updates, state = opt.update(g, c["state"], x, value=f, grad=g, value_fn=loss)
-        x_new = optax.apply_updates(x, updates)
-        x_new = _tree_where(stop, x, x_new)
-        state = _tree_where(stop, c["state"], state)
-        if report is not None:
-            report(~c["done"] & (i < steps) & (i % report.every == 0), i, f, gnorm)
-        k = c["k"] + jnp.where(stop, 0, 1)
-        status = jnp.where(
-            c["done"], c["status"], jnp.where(converged, 1, jnp.where(finite, 0, 3))
-        ).astype(jnp.int32)
-        new = dict(x=x_new, prev=x, state=state, done=stop, k=k, threshold=threshold, status=status)
-        return new, (f, gnorm, finite)
-
-    carry0 = dict(
-        x=params0,
-        prev=params0,
-        state=opt.init(params0),
-        done=jnp.zeros((), bool),
-        k=jnp.zeros((), jnp.int32),
-        threshold=jnp.zeros((), rtol.dtype),
-        status=jnp.zeros((), jnp.int32),
-    )
-    c, (fs, gs, ok) = jax.lax.scan(body, carry0, jnp.arange(steps + 1))
-    if steps:  # a non-finite final point (reverted to the previous one) repeats its record
-        fs = fs.at[-1].set(jnp.where(ok[-1], fs[-1], fs[-2]))
-        gs = gs.at[-1].set(jnp.where(ok[-1], gs[-1], gs[-2]))
-    out = dict(x=c["x"], k=c["k"], status=c["status"], loss=fs, gnorm=gs)
-    out["converged"] = out["status"] == 1
-    return out
-
-
 class _Reporter(NamedTuple):
     """Host reporting through ``jax.debug.callback``; the host drops calls with flag False
     (a batched flag cannot gate a ``cond`` under ``vmap``)."""
@@ -491,28 +245,18 @@ def _run(params0, base, rtol, atol, ftol, token, *, objective, free_ends, optimi
         return objective(_merge(params, params0, base, free_ends))
 
     report = _Reporter(token, every) if every else None
-    if optimizer is None or isinstance(optimizer, _LBFGS):
-        settings = optimizer if optimizer is not None else _LBFGS()
-        c = _lbfgs_loop(loss, params0, steps, rtol, atol, ftol, report, settings)
-    else:
-        c = _optax_loop(loss, params0, steps, rtol, atol, report, optimizer)
+    method = LBFGS() if optimizer is None else optimizer
+    x, history = minimize(loss, params0, method, steps, rtol, atol, ftol, report)
     if report is not None:
-        report(jnp.ones((), bool), jnp.asarray(steps), c["loss"][-1], c["gnorm"][-1])
-    history = TuneHistory(
-        loss=c["loss"],
-        grad_norm=c["gnorm"],
-        num_steps=c["k"],
-        converged=c["converged"],
-        status=c["status"],
-    )
-    return _merge(c["x"], params0, base, free_ends), history
+        report(jnp.ones((), bool), jnp.asarray(steps), history.loss[-1], history.grad_norm[-1])
+    return _merge(x, params0, base, free_ends), history
 
 
 def tune(
     spline: Spline,
     objective,
     free=("velocities", "times"),
-    optimizer: optax.GradientTransformation | None = None,
+    optimizer: LBFGS | optax.GradientTransformation | None = None,
     steps: int = 100,
     *,
     rtol: float = 1e-9,
@@ -536,13 +280,13 @@ def tune(
         "times", "smoothing")`` (a string is one name): the frame derivatives of those
         orders at the interior knots (in tangent coordinates; on Lie groups the velocity's
         time derivatives, issue 13), the interior knot times, the smoothing function.
-      optimizer: ``None`` (default): L-BFGS, with optax's ``scale_by_lbfgs`` directions
-        (memory 10) and a weak-Wolfe line search (c1 = 1e-4, c2 = 0.9), in a loop that
-        compiles the objective's value-and-gradient once (see ``_lbfgs_loop``). Or any optax
-        transformation, run for ``steps`` steps in a ``lax.scan``; it is passed
-        ``value=, grad=, value_fn=`` too, so ``optax.lbfgs()`` (zoom line search) works, at
-        about three times the compile time.
-      steps: the number of optimizer steps (static; the loop is a ``lax.scan`` of this length).
+      optimizer: ``None`` (default) or :class:`~jaxspline.LBFGS` settings (``js.LBFGS(
+        memory_size=20, c2=0.5)``): L-BFGS with optax's ``scale_by_lbfgs`` directions and a
+        weak-Wolfe line search, in a loop that compiles the objective's value-and-gradient once.
+        Or any optax transformation (``optax.adam(1e-2)``), one step per evaluation; it is
+        passed ``value=, grad=, value_fn=`` too, so ``optax.lbfgs()`` (zoom line search) works,
+        at about three times the compile time.
+      steps: the largest number of optimizer steps (static: the length of the records).
       rtol, atol: convergence: the loop stops once
         ‖∇f‖ <= atol + rtol · max(‖∇f(x₀)‖, (1 + |f(x₀)|) / (1 + ‖x₀‖)) (global L2 norms over
         the free parameters x; x₀ the initial ones), so an already optimal start converges.
@@ -596,6 +340,15 @@ def tune(
             f"tune: `smoothing_degree` must be an integer >= 0; got {smoothing_degree!r}"
         )
     objective = get_objective(objective)
+    if isinstance(optimizer, LBFGS):
+        optimizer = optimizer.validate()
+    elif optimizer is not None and not (
+        callable(getattr(optimizer, "init", None)) and callable(getattr(optimizer, "update", None))
+    ):
+        raise ValueError(
+            "tune: `optimizer` must be None, js.LBFGS(...) or an optax GradientTransformation; "
+            f"got {optimizer!r}"
+        )
 
     params0, base = _prepare(spline, free, bool(free_end_velocities), int(smoothing_degree))
 

@@ -650,18 +650,11 @@ def _retime(args) -> int:
 # --- tune --------------------------------------------------------------------------------------
 
 
-_STATUS = {
-    0: "step limit reached",
-    1: "gradient tolerance met",
-    2: "no further decrease possible",
-    3: "stopped at a non-finite objective",
-}
-
-
 def _tune(args) -> int:
     import numpy as np
 
     try:
+        from ._minimize import TuneStatus
         from ._objectives import OBJECTIVES
         from ._tune import tune
     except ImportError:  # pragma: no cover - a partial installation
@@ -715,7 +708,7 @@ def _tune(args) -> int:
         ("tuned", tuned),
         f"jaxspline tune: {args.objective} over {','.join(free)} of {frames.path}",
     )
-    status = _STATUS.get(int(getattr(history, "status", -1)), "")
+    status = TuneStatus(int(history.status)).description
     state = "converged" if bool(history.converged) else "not converged"
     print(
         f"{args.objective}: {loss[0]:.6g} -> {loss[-1]:.6g} after {int(history.num_steps)} "

@@ -16,6 +16,7 @@ import pytest
 
 import jaxspline as js
 import jaxspline.manifolds as jm
+from jaxspline import TuneStatus
 
 N = 6
 
@@ -235,6 +236,40 @@ def test_optax_optimizer_and_callbacks():
     assert float(hist.grad_norm[-1]) <= 1e-5 * float(hist.grad_norm[0])
     steps = [c[0] for c in calls]
     assert steps[0] == 0 and steps[-1] == 20 and all(k % 5 == 0 for k in steps[:-1])
+
+
+def test_lbfgs_settings_and_status_codes():
+    """``js.LBFGS`` settings are the default optimizer's: ``LBFGS()`` gives the result of
+    ``optimizer=None`` bit for bit; other settings (2 curvature pairs, c2 = 0.5) take other
+    steps to the same energy (1e-10 relative) on this convex problem; bad settings are
+    refused. The status codes are ``js.TuneStatus`` members, which compare with the history's
+    integer array."""
+    s = _problem(31)
+    default, h0 = js.tune(s, "acceleration", free="velocities", steps=40)
+    same, h1 = js.tune(s, "acceleration", free="velocities", steps=40, optimizer=js.LBFGS())
+    np.testing.assert_array_equal(same.velocities, default.velocities)
+    np.testing.assert_array_equal(h1.loss, h0.loss)
+    short, h2 = js.tune(
+        s, "acceleration", free="velocities", steps=40, optimizer=js.LBFGS(memory_size=2, c2=0.5)
+    )
+    assert bool(h0.converged) and bool(h2.converged)
+    assert h0.status == js.TuneStatus.GRADIENT_TOLERANCE == h2.status
+    assert not np.array_equal(h2.loss, h0.loss)  # the settings reach the loop
+    np.testing.assert_allclose(h2.loss[-1], h0.loss[-1], rtol=1e-10)
+    _, h3 = js.tune(s, "acceleration", free="velocities", steps=2)
+    assert TuneStatus(int(h3.status)) is js.TuneStatus.STEP_LIMIT and not bool(h3.converged)
+    assert js.TuneStatus.STEP_LIMIT.description == "step limit reached"
+    assert [int(x) for x in js.TuneStatus] == [0, 1, 2, 3]
+    for bad in (
+        js.LBFGS(memory_size=0),
+        js.LBFGS(max_linesearch_steps=2.5),
+        js.LBFGS(c1=0.95),
+        js.LBFGS(c2=1.0),
+    ):
+        with pytest.raises(ValueError, match="LBFGS"):
+            js.tune(s, "acceleration", free="velocities", optimizer=bad)
+    with pytest.raises(ValueError, match="optimizer"):
+        js.tune(s, "acceleration", free="velocities", optimizer="adam")
 
 
 def test_bad_arguments():
