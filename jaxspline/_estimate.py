@@ -36,7 +36,9 @@ import jax.numpy as jnp
 
 from ._spline import as_arrays, interpolate
 from ._tune import tune
+from ._typing import Data, Tree
 from .manifolds import Euclidean
+from .manifolds._base import Manifold
 
 __all__ = ["estimate_derivatives", "METHODS"]
 
@@ -110,16 +112,16 @@ def _central(times, points, manifold, order, periodic=False):
 
 
 def estimate_derivatives(
-    times,
-    points,
-    manifold=None,
+    times: Data,
+    points: Tree,
+    manifold: Manifold | None = None,
     order: int = 1,
     method: str = "central",
     *,
     m: int | None = None,
     steps: int = 100,
     periodic: bool = False,
-):
+) -> tuple[Tree, ...]:
     """Velocities (``order=1``) or velocities and accelerations (``order=2``) at the knots,
     from the points alone (module docstring for the formulas).
 

@@ -28,6 +28,7 @@ layout.
 from __future__ import annotations
 
 import functools
+from typing import TYPE_CHECKING
 
 import jax
 import jax.numpy as jnp
@@ -35,6 +36,10 @@ import jax.numpy as jnp
 from ._compile import jit
 from ._knots import locate
 from ._two_step import segment_columns, segment_point
+from ._typing import Array, Data, Tree
+
+if TYPE_CHECKING:
+    from ._spline import Spline
 
 __all__ = [
     "value",
@@ -204,7 +209,7 @@ def _jit_value(spline, t, block):
     return value(spline, t, block)
 
 
-def evaluate_chunked(spline, t, chunk: int = 65536):
+def evaluate_chunked(spline: Spline, t: Data, chunk: int = 65536) -> Tree:
     """``spline(t)`` in bounded memory: blocks of ``chunk`` queries, written in place.
 
     The temporaries are O(chunk) (the gathered frames and intermediate columns of one block),
@@ -237,7 +242,7 @@ def _grid_tau(num, dtype):
     return jnp.arange(num, dtype=dtype) / num
 
 
-def uniform_times(spline, num_per_segment: int, endpoint: bool = True):
+def uniform_times(spline: Spline, num_per_segment: int, endpoint: bool = True) -> Array:
     """The times sampled by :func:`sample_uniform`: t_i + (j / M) h_i for every segment i and
     j = 0..M−1 (M = ``num_per_segment``), segment by segment, then t_{n−1} if ``endpoint``.
     Shape ``((n − 1) M + endpoint,)``."""
@@ -356,7 +361,9 @@ def _jit_sample_into(spline, num, endpoint, out):
     return sample_value(spline, num, endpoint, out=out)
 
 
-def sample_uniform(spline, num_per_segment: int, endpoint: bool = True, *, out=None):
+def sample_uniform(
+    spline: Spline, num_per_segment: int, endpoint: bool = True, *, out: Tree | None = None
+) -> Tree:
     """The spline on a uniform grid of every segment, without knot search.
 
     Each segment i is sampled at τ = j / M, j = 0..M−1 (M = ``num_per_segment``), i.e. at the

@@ -41,9 +41,11 @@ from ._compile import LOOP_COMPILER_OPTIONS, jit
 from ._estimate import estimate_derivatives
 from ._minimize import LBFGS, minimize
 from ._objectives import energy
-from ._spline import as_arrays, interpolate
+from ._spline import Spline, as_arrays, interpolate
 from ._two_step import segment_point
+from ._typing import Data, Tree
 from .manifolds import Euclidean, Product, Sphere
+from .manifolds._base import Manifold
 
 __all__ = ["fit", "FitInfo", "ROBUST_LOSSES", "knot_grid"]
 
@@ -194,15 +196,15 @@ def _run(
 
 
 def fit(
-    times,
-    samples,
-    knot_times=None,
+    times: Data,
+    samples: Tree,
+    knot_times: Data | None = None,
     *,
-    knot_spacing=None,
-    manifold=None,
+    knot_spacing: float | None = None,
+    manifold: Manifold | None = None,
     k: int = 1,
     m: int | None = None,
-    weights=None,
+    weights: Data | None = None,
     smoothness: float | None = None,
     robust: str | None = None,
     robust_scale: float | None = None,
@@ -210,7 +212,7 @@ def fit(
     rtol: float = 1e-10,
     periodic: bool = False,
     info: bool = False,
-):
+) -> Spline | tuple[Spline, FitInfo]:
     """The spline of the module docstring fitted to ``samples``; ``(spline, FitInfo)`` with
     ``info=True``.
 

@@ -47,13 +47,19 @@ compile times of the energies, their gradients and ``tune`` per manifold and ord
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from ._jets import arithmetic, covariant_derivatives, segment_jet
+from ._typing import Array, Data
 from .manifolds._euclidean import Euclidean
+
+if TYPE_CHECKING:
+    from ._spline import Spline
 
 __all__ = [
     "energy",
@@ -177,7 +183,7 @@ def _peak(sq, p):
 # --- energies ------------------------------------------------------------------------------
 
 
-def energy(spline, order: int = 2, *, nodes: int | None = None):
+def energy(spline: Spline, order: int = 2, *, nodes: int | None = None) -> Array:
     """E_j = ∫_{t_0}^{t_{n−1}} ‖D^j s(t)‖² dt, the energy of the j-th (covariant) derivative.
 
     Args:
@@ -234,7 +240,7 @@ def _exact_euclidean_energy(spline, order):
     return jnp.sum(per_segment * h ** (1 - 2 * order))
 
 
-def arc_length(spline, *, nodes: int = DEFAULT_NODES):
+def arc_length(spline: Spline, *, nodes: int = DEFAULT_NODES) -> Array:
     """L = ∫_{t_0}^{t_{n−1}} ‖ṡ(t)‖ dt by Gauss–Legendre quadrature (``nodes`` per segment).
 
     The integrand is not polynomial, so the result is a quadrature approximation in R^d too.
@@ -243,12 +249,12 @@ def arc_length(spline, *, nodes: int = DEFAULT_NODES):
     return _quadrature(spline, 1, _safe_sqrt, nodes)
 
 
-def total_time(spline):
+def total_time(spline: Spline) -> Array:
     """t_{n−1} − t_0 (a scalar; differentiable in the knot times)."""
     return spline.times[-1] - spline.times[0]
 
 
-def peak_speed(spline, *, samples: int = DEFAULT_SAMPLES, p: float | None = None):
+def peak_speed(spline: Spline, *, samples: int = DEFAULT_SAMPLES, p: float | None = None) -> Array:
     """Peak speed max_t ‖ṡ(t)‖ over a uniform grid of ``samples`` τ per segment (knots included).
 
     ``p=None``: the exact maximum of the samples (differentiable almost everywhere; the
@@ -259,20 +265,22 @@ def peak_speed(spline, *, samples: int = DEFAULT_SAMPLES, p: float | None = None
     return _peak(_uniform_sq_norm(spline, 1, samples), p)
 
 
-def peak_acceleration(spline, *, samples: int = DEFAULT_SAMPLES, p: float | None = None):
+def peak_acceleration(
+    spline: Spline, *, samples: int = DEFAULT_SAMPLES, p: float | None = None
+) -> Array:
     """Peak (covariant) acceleration max_t ‖D ṡ/dt‖ over a uniform grid; ``p`` as
     :func:`peak_speed`. In R^d, ‖s̈‖."""
     return _peak(_uniform_sq_norm(spline, 2, samples), p)
 
 
-def speed_limit_penalty(spline, vmax, *, nodes: int = DEFAULT_NODES):
+def speed_limit_penalty(spline: Spline, vmax: Data, *, nodes: int = DEFAULT_NODES) -> Array:
     """∫ max(0, ‖ṡ‖² − vmax²)² dt: zero when the speed stays below ``vmax``, C¹ in the
     parameters, growing like the fourth power of the excess. By quadrature."""
     vmax = jnp.asarray(vmax, dtype=spline.dtype)
     return _quadrature(spline, 1, lambda sq: jnp.maximum(sq - vmax**2, 0.0) ** 2, nodes)
 
 
-def acceleration_limit_penalty(spline, amax, *, nodes: int = DEFAULT_NODES):
+def acceleration_limit_penalty(spline: Spline, amax: Data, *, nodes: int = DEFAULT_NODES) -> Array:
     """∫ max(0, ‖D ṡ/dt‖² − amax²)² dt, as :func:`speed_limit_penalty` for the acceleration."""
     amax = jnp.asarray(amax, dtype=spline.dtype)
     return _quadrature(spline, 2, lambda sq: jnp.maximum(sq - amax**2, 0.0) ** 2, nodes)
@@ -319,7 +327,7 @@ OBJECTIVES = {
 }
 
 
-def get_objective(objective):
+def get_objective(objective: str | Callable[[Spline], Array]) -> Callable[[Spline], Array]:
     """The objective callable ``spline -> scalar`` for a name in :data:`OBJECTIVES`, or
     ``objective`` itself if it is callable.
 

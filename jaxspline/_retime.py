@@ -37,7 +37,8 @@ midpoints).
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -48,6 +49,9 @@ from ._jets import arithmetic, covariant_derivatives, segment_jet
 from ._objectives import _safe_sqrt
 from .manifolds import SE3, Euclidean, Product
 from .manifolds._so3 import _skew_vee3
+
+if TYPE_CHECKING:
+    from ._spline import Spline
 
 __all__ = ["retime", "RetimeInfo", "channel_names"]
 
@@ -200,14 +204,14 @@ def _duration(spline):
 
 
 def retime(
-    spline,
-    max_speed=None,
-    max_acceleration=None,
+    spline: Spline,
+    max_speed: float | Sequence[float] | None = None,
+    max_acceleration: float | Sequence[float] | None = None,
     *,
     samples: int = DEFAULT_SAMPLES,
     iterations: int = 8,
     info: bool = False,
-):
+) -> Spline | tuple[Spline, RetimeInfo]:
     """The spline retimed to the limits (module docstring), or ``(spline, RetimeInfo)`` with
     ``info=True``.
 

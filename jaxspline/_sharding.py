@@ -28,6 +28,8 @@ process feeds only the slices that its own devices hold (``jax.make_array_from_c
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable, Iterable, Sequence
+from typing import TYPE_CHECKING
 
 import jax
 import jax.numpy as jnp
@@ -35,13 +37,17 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from ._compile import jit
+from ._typing import Data, Tree
+
+if TYPE_CHECKING:
+    from ._spline import Spline
 
 __all__ = ["shard_batch", "shard_evaluate", "batch_mesh", "stack"]
 
 _AXIS = "batch"
 
 
-def stack(splines):
+def stack(splines: Iterable[Spline]) -> Spline:
     """A batch of splines (one pytree with a leading batch axis) from a list of splines with
     the same manifold, m, number of knots and shapes."""
     splines = list(splines)
@@ -50,7 +56,7 @@ def stack(splines):
     return jax.tree.map(lambda *x: jnp.stack(x), *splines)
 
 
-def batch_mesh(devices=None) -> Mesh:
+def batch_mesh(devices: Sequence[jax.Device] | None = None) -> Mesh:
     """A 1-D mesh with axis ``"batch"`` over ``devices`` (default: all, ``jax.devices()``)."""
     devices = jax.devices() if devices is None else list(devices)
     return Mesh(np.asarray(devices), (_AXIS,))
@@ -93,7 +99,9 @@ def _compiled(fn, mesh, num_args):
     return jit(mapped)
 
 
-def shard_batch(fn, batch, *args, mesh: Mesh | None = None):
+def shard_batch(
+    fn: Callable[..., Tree], batch: Tree, *args: Tree, mesh: Mesh | None = None
+) -> Tree:
     """``jax.vmap(fn)(batch, *args)`` (``args`` shared by all), sharded over the devices.
 
     Args:
@@ -132,7 +140,7 @@ def _evaluate(spline, t):
     return spline(t)
 
 
-def shard_evaluate(batch, t, mesh: Mesh | None = None):
+def shard_evaluate(batch: Spline, t: Data, mesh: Mesh | None = None) -> Tree:
     """Every spline of ``batch`` at the times ``t`` (shared), sharded over the devices:
     ``(B, *t.shape, *point_shape)``, the values of ``jax.vmap(lambda s: s(t))(batch)``.
 

@@ -30,6 +30,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._typing import Data
+
 __all__ = ["Smoothing", "smoothing", "smoothing_coefficients", "learnable_smoothing"]
 
 
@@ -203,7 +205,7 @@ def _learnable_coefficients(m: int, params):
     return integral / jnp.sum(integral)
 
 
-def learnable_smoothing(m: int, params) -> Smoothing:
+def learnable_smoothing(m: int, params: Data) -> Smoothing:
     """A learnable smoothing function, monotone and satisfying (4) for every ``params``.
 
     φ'(τ) ∝ τ^m (1−τ)^m g(τ)², with g(τ) = Σ_j params_j (2τ − 1)^j, normalised so φ(1) = 1.

@@ -30,6 +30,7 @@ from ._knots import locate
 from ._smoothing import Smoothing
 from ._smoothing import smoothing as _make_smoothing
 from ._two_step import left_component, right_component
+from ._typing import Data, Tree
 from .manifolds._base import Manifold, default_atol
 from .manifolds._euclidean import Euclidean
 from .manifolds._product import Product
@@ -440,13 +441,13 @@ def _check_shape(name, tree, n, shape_tree):
 
 
 def interpolate(
-    times,
-    points,
-    *derivatives,
+    times: Data,
+    points: Tree,
+    *derivatives: Tree,
     m: int | None = None,
     manifold: Manifold | None = None,
     smoothing: Smoothing | None = None,
-    orders=None,
+    orders: Data | None = None,
     extrapolate: str = "extend",
     periodic: bool = False,
 ) -> Spline:

@@ -35,6 +35,7 @@ import functools
 import re
 import sys
 import threading
+from collections.abc import Callable, Sequence
 from typing import Any, NamedTuple
 
 import jax
@@ -47,6 +48,7 @@ from ._minimize import LBFGS, TuneHistory, minimize
 from ._objectives import get_objective
 from ._smoothing import Smoothing, smoothing
 from ._spline import Spline, _is_concrete
+from ._typing import Array
 from .manifolds._euclidean import Euclidean
 
 __all__ = ["tune", "TuneHistory", "FREE_PARAMETERS"]  # TuneHistory: from ._minimize
@@ -254,8 +256,8 @@ def _run(params0, base, rtol, atol, ftol, token, *, objective, free_ends, optimi
 
 def tune(
     spline: Spline,
-    objective,
-    free=("velocities", "times"),
+    objective: str | Callable[[Spline], Array],
+    free: str | Sequence[str] = ("velocities", "times"),
     optimizer: LBFGS | optax.GradientTransformation | None = None,
     steps: int = 100,
     *,
@@ -264,10 +266,10 @@ def tune(
     ftol: float | None = None,
     free_end_velocities: bool = False,
     smoothing_degree: int = 2,
-    callback=None,
+    callback: Callable[[int, np.ndarray, np.ndarray], None] | None = None,
     progress: bool | None = None,
     every: int | None = None,
-):
+) -> tuple[Spline, TuneHistory]:
     """Minimise ``objective(spline)`` over the free parameters; returns ``(tuned, history)``.
 
     Args:

@@ -42,6 +42,7 @@ import csv
 import math
 import os
 import re
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -55,6 +56,7 @@ from ._io import (
     read_frames,
     write_frames,
 )
+from ._typing import Data, Tree
 from .manifolds import SE3, SO3, Euclidean, Manifold, Product
 
 __all__ = [
@@ -101,7 +103,7 @@ def _first_line(path) -> str:
         return f.readline()
 
 
-def detect_format(path) -> str:
+def detect_format(path: str | os.PathLike) -> str:
     """The format of ``path`` by extension and content (module docstring)."""
     path = str(path)
     ext = os.path.splitext(path)[1].lower()
@@ -415,11 +417,11 @@ def _read_kitti(path, tol, times, rate):
 
 
 def read_trajectory(
-    path,
+    path: str | os.PathLike,
     format: str | None = None,
     *,
-    manifold=None,
-    times=None,
+    manifold: str | Manifold | None = None,
+    times: Data | str | os.PathLike | None = None,
     rate: float | None = None,
     tol: float | None = None,
 ) -> Frames:
@@ -477,7 +479,7 @@ def read_trajectory(
     return Frames(path, man, t, points, (), None, linear_velocities=linear)
 
 
-def read_times(spec) -> np.ndarray:
+def read_times(spec: str | os.PathLike) -> np.ndarray:
     """Timestamps from ``spec``: a trajectory or frames file (its times), a text file of one
     number per line (``#`` comments; KITTI's times.txt), or a string of comma-separated
     numbers."""
@@ -516,7 +518,7 @@ DERIVATIVE_SOURCES = ("file", "central", "min-energy")
 
 def complete_derivatives(
     frames: Frames, source: str | None = None, *, order: int | None = None, m: int | None = None
-):
+) -> Frames:
     """``(frames, description)``: the frames with derivatives to interpolate with.
 
     ``source``: ``"file"`` (the file's derivatives; an EuRoC file's recorded linear velocities
@@ -595,14 +597,14 @@ def output_format(path, format: str | None = None, like: str | None = None) -> s
 
 
 def write_trajectory(
-    path,
-    times,
-    points,
-    manifold,
-    derivatives=(),
+    path: str | os.PathLike,
+    times: Data,
+    points: Tree,
+    manifold: Manifold,
+    derivatives: Sequence[Tree] = (),
     *,
-    format=None,
-    like=None,
+    format: str | None = None,
+    like: str | os.PathLike | None = None,
     comment: str | None = None,
     m: int | None = None,
 ) -> str:

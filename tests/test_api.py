@@ -94,6 +94,35 @@ def test_exported_names_are_pinned():
         assert hasattr(jaxspline.io, name), name
 
 
+def test_public_functions_carry_type_hints():
+    """Every public function of ``jaxspline`` and ``jaxspline.io`` annotates each parameter and
+    its return, and the annotations resolve (``typing.get_type_hints``; the names a module
+    imports only for type checkers, such as ``Spline``, come from ``jaxspline``'s namespace).
+    The package ships ``py.typed``."""
+    import inspect
+    import pathlib
+    import typing
+
+    import jaxspline._typing as jt
+
+    names = {**vars(js), **vars(jt)}
+    checked = 0
+    for mod in (js, jaxspline.io):
+        for name in mod.__all__:
+            fn = getattr(mod, name)
+            if not inspect.isfunction(fn):
+                continue
+            sig = inspect.signature(fn)
+            bare = [p for p, v in sig.parameters.items() if v.annotation is inspect.Parameter.empty]
+            assert not bare, f"{mod.__name__}.{name}: parameters without a type hint: {bare}"
+            assert sig.return_annotation is not inspect.Signature.empty, f"{name}: no return hint"
+            hints = typing.get_type_hints(fn, localns=names)
+            assert "return" in hints and len(hints) == len(sig.parameters) + 1, name
+            checked += 1
+    assert checked >= 29  # every public function today
+    assert (pathlib.Path(js.__file__).parent / "py.typed").is_file()
+
+
 def test_design_contract_names_exist():
     import jax.numpy as jnp
 
