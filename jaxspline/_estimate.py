@@ -142,12 +142,13 @@ def estimate_derivatives(
       A tuple of ``order`` arrays (velocities, accelerations, jerks), each ``(n, *tangent_shape)``
       in the manifold's tangent coordinates, ready for ``js.interpolate(times, points, *d)``.
 
-    >>> import jax.numpy as jnp, jaxspline as js
-    >>> t = jnp.array([0.0, 0.5, 1.5, 2.0])
-    >>> p = (t**2)[:, None]                       # x(t) = t²: ẋ = 2t, ẍ = 2
-    >>> v, a = js.estimate_derivatives(t, p, order=2)
-    >>> [round(float(x), 12) for x in v[:, 0]], [round(float(x), 12) for x in a[:, 0]]
-    ([0.0, 1.0, 3.0, 4.0], [2.0, 2.0, 2.0, 2.0])
+    Examples:
+        >>> import jax.numpy as jnp, jaxspline as js
+        >>> t = jnp.array([0.0, 0.5, 1.5, 2.0])
+        >>> p = (t**2)[:, None]                       # x(t) = t²: ẋ = 2t, ẍ = 2
+        >>> v, a = js.estimate_derivatives(t, p, order=2)
+        >>> [round(float(x), 12) for x in v[:, 0]], [round(float(x), 12) for x in a[:, 0]]
+        ([0.0, 1.0, 3.0, 4.0], [2.0, 2.0, 2.0, 2.0])
     """
     if method not in METHODS:
         raise ValueError(f"estimate_derivatives: `method` must be one of {METHODS}; got {method!r}")

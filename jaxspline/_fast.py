@@ -219,12 +219,13 @@ def evaluate_chunked(spline: Spline, t: Data, chunk: int = 65536) -> Tree:
     Returns:
       ``(*t.shape, *point_shape)``, equal to ``spline(t)`` up to rounding.
 
-    >>> import jax.numpy as jnp, jaxspline as js
-    >>> s = js.interpolate(jnp.array([0., 1., 3.]), jnp.array([[0.], [1.], [2.]]),
-    ...                    jnp.array([[1.], [1.], [0.]]), m=2)
-    >>> t = jnp.linspace(0.0, 3.0, 10)
-    >>> bool(jnp.allclose(js.evaluate_chunked(s, t, chunk=4), s(t), rtol=0, atol=1e-6))
-    True
+    Examples:
+        >>> import jax.numpy as jnp, jaxspline as js
+        >>> s = js.interpolate(jnp.array([0., 1., 3.]), jnp.array([[0.], [1.], [2.]]),
+        ...                    jnp.array([[1.], [1.], [0.]]), m=2)
+        >>> t = jnp.linspace(0.0, 3.0, 10)
+        >>> bool(jnp.allclose(js.evaluate_chunked(s, t, chunk=4), s(t), rtol=0, atol=1e-6))
+        True
     """
     if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
         raise ValueError(f"`chunk` must be an integer >= 1 (static); got {chunk!r}")
@@ -385,11 +386,12 @@ def sample_uniform(
       ``((n − 1) M + endpoint, *point_shape)``, equal to ``spline(uniform_times(spline, M,
       endpoint))`` up to rounding.
 
-    >>> import jax.numpy as jnp, jaxspline as js
-    >>> s = js.interpolate(jnp.array([0., 1., 3.]), jnp.array([[0.], [1.], [2.]]),
-    ...                    jnp.array([[1.], [1.], [0.]]), m=2)
-    >>> js.sample_uniform(s, 2).ravel().round(4).tolist()
-    [0.0, 0.5, 1.0, 2.0, 2.0]
+    Examples:
+        >>> import jax.numpy as jnp, jaxspline as js
+        >>> s = js.interpolate(jnp.array([0., 1., 3.]), jnp.array([[0.], [1.], [2.]]),
+        ...                    jnp.array([[1.], [1.], [0.]]), m=2)
+        >>> js.sample_uniform(s, 2).ravel().round(4).tolist()
+        [0.0, 0.5, 1.0, 2.0, 2.0]
     """
     num, endpoint = _check_num(num_per_segment), bool(endpoint)
     if out is None:

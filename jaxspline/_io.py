@@ -158,8 +158,9 @@ def parse_manifold(name: str, *, convention: str = "spatial", point_size: int | 
     SO(3) x R^3 of Fig. 2). ``convention`` (``"spatial"``: ṡ = hat(ξ) s, or ``"body"``) applies
     to every Lie-group factor.
 
-    >>> parse_manifold("so3xr3")
-    Product(SO3(convention='spatial', representation='matrix'), Euclidean(d=3))
+    Examples:
+        >>> parse_manifold("so3xr3")
+        Product(SO3(convention='spatial', representation='matrix'), Euclidean(d=3))
     """
     if not isinstance(name, str) or not name.strip():
         raise ValueError("the manifold name is empty")
@@ -679,7 +680,7 @@ def _read_npz(path, manifold_override, require_velocities=True):
 
 
 def read_frames(
-    path,
+    path: str | os.PathLike,
     *,
     manifold: str | None = None,
     tol: float = DEFAULT_TOL,

@@ -50,9 +50,10 @@ def segment_index(times, t):
 
     Equals ``jnp.clip(jnp.searchsorted(times, t, side="right") - 1, 0, n - 2)`` exactly.
 
-    >>> import jax.numpy as jnp
-    >>> segment_index(jnp.array([0.0, 1.0, 3.0]), jnp.array([-1.0, 0.0, 0.5, 1.0, 3.0, 9.0]))
-    Array([0, 0, 0, 1, 1, 1], dtype=int32)
+    Examples:
+        >>> import jax.numpy as jnp
+        >>> segment_index(jnp.array([0.0, 1.0, 3.0]), jnp.array([-1.0, 0.0, 0.5, 1.0, 3.0, 9.0]))
+        Array([0, 0, 0, 1, 1, 1], dtype=int32)
     """
     times = jax.lax.stop_gradient(jnp.asarray(times))
     t = jax.lax.stop_gradient(jnp.asarray(t, dtype=times.dtype))

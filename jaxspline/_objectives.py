@@ -205,10 +205,11 @@ def energy(spline: Spline, order: int = 2, *, nodes: int | None = None) -> Array
     The τ-polynomial is rewritten in u = 2τ − 1 ∈ [−1, 1] (a better-conditioned monomial
     basis) and integrated exactly with ∫_{−1}^{1} u^{a+b} du = 2/(a+b+1) for a + b even.
 
-    >>> import jax.numpy as jnp, jaxspline as js
-    >>> s = js.interpolate(jnp.array([0., 2.]), jnp.array([[0.], [2.]]), jnp.ones((2, 1)), m=2)
-    >>> round(float(js.energy(s, order=1)), 12)   # s(t) = t: ∫_0^2 1 dt
-    2.0
+    Examples:
+        >>> import jax.numpy as jnp, jaxspline as js
+        >>> s = js.interpolate(jnp.array([0., 2.]), jnp.array([[0.], [2.]]), jnp.ones((2, 1)), m=2)
+        >>> round(float(js.energy(s, order=1)), 12)   # s(t) = t: ∫_0^2 1 dt
+        2.0
     """
     order = _check_int("order", order, 0)
     if nodes is None and isinstance(spline.manifold, Euclidean):

@@ -68,7 +68,8 @@ class RetimeInfo(NamedTuple):
       channels: the channel names (see the module docstring).
       peak_speed, peak_acceleration: per channel, the peaks of the retimed spline on the
         verification grid.
-      max_speed, max_acceleration: the limits per channel (``inf`` where unlimited).
+      max_speed: the speed limits per channel (``inf`` where unlimited).
+      max_acceleration: the acceleration limits per channel (``inf`` where unlimited).
       within_limits: every verified peak within its limit (relative 1e-9).
     """
 
@@ -217,15 +218,17 @@ def retime(
 
     Args:
       spline: a :class:`~jaxspline.Spline` (concrete: the search runs on the host).
-      max_speed, max_acceleration: limits (a number, one per channel, or None; at least one).
+      max_speed: the speed limit: a number, one per channel (:func:`channel_names`), or None.
+      max_acceleration: the acceleration limit, the same way (at least one of the two).
       samples: τ per segment for the peaks (the verification adds the midpoints between them).
       iterations: segment-by-segment refinements after the uniform scaling (0: uniform only).
 
-    >>> import jax.numpy as jnp, jaxspline as js
-    >>> s = js.interpolate(jnp.array([0., 1.]), jnp.array([[0.], [1.]]), jnp.ones((2, 1)), m=2)
-    >>> fast, rep = js.retime(s, max_speed=2.0, info=True)   # s(t) = t at speed 1
-    >>> round(rep.total_time, 12), rep.within_limits
-    (0.5, True)
+    Examples:
+        >>> import jax.numpy as jnp, jaxspline as js
+        >>> s = js.interpolate(jnp.array([0., 1.]), jnp.array([[0.], [1.]]), jnp.ones((2, 1)), m=2)
+        >>> fast, rep = js.retime(s, max_speed=2.0, info=True)   # s(t) = t at speed 1
+        >>> round(rep.total_time, 12), rep.within_limits
+        (0.5, True)
     """
     if max_speed is None and max_acceleration is None:
         raise ValueError("retime: give `max_speed`, `max_acceleration` or both")

@@ -144,10 +144,11 @@ def shard_evaluate(batch: Spline, t: Data, mesh: Mesh | None = None) -> Tree:
     """Every spline of ``batch`` at the times ``t`` (shared), sharded over the devices:
     ``(B, *t.shape, *point_shape)``, the values of ``jax.vmap(lambda s: s(t))(batch)``.
 
-    >>> import jax.numpy as jnp, jaxspline as js
-    >>> splines = [js.interpolate(jnp.array([0., 1.]), jnp.array([[0.], [c]]), m=1)
-    ...            for c in (1.0, 2.0, 3.0)]
-    >>> js.shard_evaluate(js.stack(splines), jnp.array([0.5])).ravel().tolist()
-    [0.5, 1.0, 1.5]
+    Examples:
+        >>> import jax.numpy as jnp, jaxspline as js
+        >>> splines = [js.interpolate(jnp.array([0., 1.]), jnp.array([[0.], [c]]), m=1)
+        ...            for c in (1.0, 2.0, 3.0)]
+        >>> js.shard_evaluate(js.stack(splines), jnp.array([0.5])).ravel().tolist()
+        [0.5, 1.0, 1.5]
     """
     return shard_batch(_evaluate, batch, jnp.asarray(t), mesh=mesh)

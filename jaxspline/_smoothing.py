@@ -153,11 +153,12 @@ class Smoothing:
 def smoothing(m: int) -> Smoothing:
     """The smoothing function φ_m of Lemma 3.2 (eq. 9), for any integer m >= 1.
 
-    >>> import jaxspline as js
-    >>> [int(c) for c in js.smoothing(2).coefficients]
-    [0, 0, 0, 10, -15, 6]
-    >>> float(js.smoothing(3)(0.5))
-    0.5
+    Examples:
+        >>> import jaxspline as js
+        >>> [int(c) for c in js.smoothing(2).coefficients]
+        [0, 0, 0, 10, -15, 6]
+        >>> float(js.smoothing(3)(0.5))
+        0.5
     """
     exact = smoothing_coefficients(m)
     return Smoothing(m, np.array([float(c) for c in exact], dtype=np.float64), symmetric=True)

@@ -220,14 +220,15 @@ class Spline:
         ``(*t.shape, *tangent_shape)``. On SO3: the angular velocity,
         acceleration, jerk, ...
 
-        >>> import jax.numpy as jnp, jaxspline as js
-        >>> so3 = js.SO3()
-        >>> pts = jnp.stack([jnp.eye(3), so3.group_exp(jnp.array([0.0, 0.0, 1.0]))])
-        >>> s = js.interpolate(jnp.array([0.0, 1.0]), pts, jnp.array([[0, 0, 1.0]] * 2),
-        ...                    m=2, manifold=so3)
-        >>> w, dw = s.velocity_jet(jnp.array([0.5]), 1)   # a constant rotation about z
-        >>> [round(float(x), 12) for x in w[0]], round(float(jnp.max(jnp.abs(dw))), 12)
-        ([0.0, 0.0, 1.0], 0.0)
+        Examples:
+            >>> import jax.numpy as jnp, jaxspline as js
+            >>> so3 = js.SO3()
+            >>> pts = jnp.stack([jnp.eye(3), so3.group_exp(jnp.array([0.0, 0.0, 1.0]))])
+            >>> s = js.interpolate(jnp.array([0.0, 1.0]), pts, jnp.array([[0, 0, 1.0]] * 2),
+            ...                    m=2, manifold=so3)
+            >>> w, dw = s.velocity_jet(jnp.array([0.5]), 1)   # a constant rotation about z
+            >>> [round(float(x), 12) for x in w[0]], round(float(jnp.max(jnp.abs(dw))), 12)
+            ([0.0, 0.0, 1.0], 0.0)
         """
         order = _check_order("velocity_jet", order, 0)
         return _jit_velocity_jet(self, jnp.asarray(t, dtype=self.dtype), order)
@@ -495,11 +496,12 @@ def interpolate(
     projected onto it (``manifold.project_point``); traced inputs are used as they are, so
     under ``jit`` project rounded data yourself.
 
-    >>> import jax.numpy as jnp, jaxspline as js
-    >>> s = js.interpolate(jnp.array([0., 1., 3.]), jnp.array([[0., 0.], [1., 1.], [2., 0.]]),
-    ...                    jnp.array([[1., 0.], [1., 0.], [0., -1.]]), m=2)
-    >>> s(jnp.array([0., 1., 3.])).round(6).tolist()
-    [[0.0, 0.0], [1.0, 1.0], [2.0, 0.0]]
+    Examples:
+        >>> import jax.numpy as jnp, jaxspline as js
+        >>> s = js.interpolate(jnp.array([0., 1., 3.]), jnp.array([[0., 0.], [1., 1.], [2., 0.]]),
+        ...                    jnp.array([[1., 0.], [1., 0.], [0., -1.]]), m=2)
+        >>> s(jnp.array([0., 1., 3.])).round(6).tolist()
+        [[0.0, 0.0], [1.0, 1.0], [2.0, 0.0]]
     """
     if extrapolate not in _EXTRAPOLATE:
         raise ValueError(f"`extrapolate` must be one of {_EXTRAPOLATE}; got {extrapolate!r}")
@@ -730,13 +732,14 @@ def validate(spline: Spline) -> Spline:
     without its batch index). Evaluation can sit inside the checked function: the knot
     search uses no ``while_loop``, which checkify cannot batch.
 
-    >>> import jax, jax.numpy as jnp, jaxspline as js
-    >>> from jax.experimental import checkify
-    >>> def f(times, points):
-    ...     return js.validate(js.interpolate(times, points, m=1))(0.5)
-    >>> err, _ = checkify.checkify(jax.jit(f))(jnp.array([0., 2., 1.]), jnp.zeros((3, 2)))
-    >>> print(err.get().splitlines()[0])
-    `times` must be strictly increasing (knot 2)...
+    Examples:
+        >>> import jax, jax.numpy as jnp, jaxspline as js
+        >>> from jax.experimental import checkify
+        >>> def f(times, points):
+        ...     return js.validate(js.interpolate(times, points, m=1))(0.5)
+        >>> err, _ = checkify.checkify(jax.jit(f))(jnp.array([0., 2., 1.]), jnp.zeros((3, 2)))
+        >>> print(err.get().splitlines()[0])
+        `times` must be strictly increasing (knot 2)...
     """
     if _is_concrete(spline.times, spline.points, spline.derivatives):
         _check_values_eagerly(spline)

@@ -289,9 +289,10 @@ def tune(
         passed ``value=, grad=, value_fn=`` too, so ``optax.lbfgs()`` (zoom line search) works,
         at about three times the compile time.
       steps: the largest number of optimizer steps (static: the length of the records).
-      rtol, atol: convergence: the loop stops once
+      rtol: convergence: the loop stops once
         ‖∇f‖ <= atol + rtol · max(‖∇f(x₀)‖, (1 + |f(x₀)|) / (1 + ‖x₀‖)) (global L2 norms over
         the free parameters x; x₀ the initial ones), so an already optimal start converges.
+      atol: the absolute part of that tolerance.
       ftol: with the default optimizer, a line search that finds no decrease counts as
         converged when the last accepted step decreased f by <= ftol (1 + |f|); default
         √eps of the dtype (1.5e-8 in float64, 3.5e-4 in float32).
@@ -316,13 +317,14 @@ def tune(
         batched = jax.vmap(lambda t, p, v: js.interpolate(t, p, v, m=2))(T, P, V)
         tuned, hist = jax.vmap(lambda s: js.tune(s, "acceleration", steps=50))(batched)
 
-    >>> import jax.numpy as jnp, jaxspline as js
-    >>> t = jnp.array([0., 1., 2., 3.])
-    >>> p = jnp.array([[0., 0.], [1., 1.], [2., 0.], [3., 1.]])
-    >>> s = js.interpolate(t, p, jnp.zeros((4, 2)), m=2)
-    >>> tuned, hist = js.tune(s, "acceleration", free="velocities", steps=30)
-    >>> bool(hist.loss[-1] < hist.loss[0]), bool(hist.converged), hist.loss.shape
-    (True, True, (31,))
+    Examples:
+        >>> import jax.numpy as jnp, jaxspline as js
+        >>> t = jnp.array([0., 1., 2., 3.])
+        >>> p = jnp.array([[0., 0.], [1., 1.], [2., 0.], [3., 1.]])
+        >>> s = js.interpolate(t, p, jnp.zeros((4, 2)), m=2)
+        >>> tuned, hist = js.tune(s, "acceleration", free="velocities", steps=30)
+        >>> bool(hist.loss[-1] < hist.loss[0]), bool(hist.converged), hist.loss.shape
+        (True, True, (31,))
     """
     if not isinstance(spline, Spline):
         raise ValueError(f"tune: `spline` must be a jaxspline Spline; got {type(spline)!r}")

@@ -432,7 +432,8 @@ def read_trajectory(
       format: one of :data:`TRAJECTORY_FORMATS`; default :func:`detect_format`.
       manifold: for pose files, a pose manifold or its name (:func:`pose_manifold`; default
         "so3xr3"); for frames files, a name overriding the file's.
-      times, rate: KITTI timestamps (an array or a file of one number per line), or a rate in Hz.
+      times: KITTI timestamps: an array, or a file of one number per line.
+      rate: KITTI timestamps from a rate in Hz instead.
       tol: rotation tolerance (default :data:`POSE_TOL` for pose files, 1e-6 for frames).
 
     Returns:

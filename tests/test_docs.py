@@ -104,3 +104,30 @@ def test_readme_python_blocks_run_and_print_what_they_say():
             _check_printed(out, comment)
             checked += 1
     assert checked >= 6
+
+
+def test_the_docs_site_references_every_public_name():
+    """docs/api holds a ``::: jaxspline.NAME`` entry for every name ``jaxspline`` and
+    ``jaxspline.manifolds`` export (``jaxspline.io`` is documented as a whole), every page of
+    mkdocs.yml's nav exists, and each README section the pages include is marked in README.
+    (The build itself, ``mkdocs build --strict``, runs in CI: .ci/run.)"""
+    import jaxspline.manifolds as jm
+
+    api = (ROOT / "docs" / "api" / "jaxspline.md").read_text()
+    manifolds = (ROOT / "docs" / "api" / "manifolds.md").read_text()
+    exported = [n for n in dir(jm) if not n.startswith("_") and isinstance(getattr(jm, n), type)]
+    missing = [n for n in exported if f"::: jaxspline.manifolds.{n}\n" not in manifolds]
+    missing += [  # the manifolds exported at the top level are documented on their page
+        n
+        for n in jaxspline.__all__
+        if f"::: jaxspline.{n}\n" not in api and f"::: jaxspline.manifolds.{n}\n" not in manifolds
+    ]
+    missing = [n for n in missing if n != "MatrixLieGroup"]  # a base class, documented by SO3, SE3
+    assert not missing, f"public names without an API entry in docs/api: {missing}"
+    assert "::: jaxspline.io\n" in (ROOT / "docs" / "api" / "io.md").read_text()
+    nav = re.findall(r":\s+(\S+\.(?:md|ipynb))\s*$", (ROOT / "mkdocs.yml").read_text(), re.M)
+    assert len(nav) >= 19 and all((ROOT / "docs" / page).is_file() for page in nav), nav
+    readme = (ROOT / "README.md").read_text()
+    for page in (ROOT / "docs").glob("*.md"):
+        for section in re.findall(r'--8<-- "README.md:(\w+)"', page.read_text()):
+            assert f"[start:{section}]" in readme and f"[end:{section}]" in readme, section
