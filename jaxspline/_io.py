@@ -183,12 +183,11 @@ def manifold_name(manifold: Manifold) -> str:
         return f"r{manifold.d}"
     if isinstance(manifold, Sphere):
         return f"sphere{manifold.d}"
-    kind = type(manifold).__name__
-    if kind == "SO3":
+    if isinstance(manifold, _manifolds.SO3):
         return "so3-quat" if manifold.representation == "quaternion" else "so3"
-    if kind == "SO":
+    if isinstance(manifold, _manifolds.SO):
         return f"so{manifold.d}"
-    if kind == "SE3":
+    if isinstance(manifold, _manifolds.SE3):
         return "se3"
     raise ValueError(f"no file name for manifold {manifold!r}")
 
@@ -242,88 +241,20 @@ def flatten(tree) -> np.ndarray:
     return a.reshape(a.shape[0], -1)
 
 
-# --- projections onto the manifold (numpy) -----------------------------------------------------
+# --- the manifolds' own checks and projections, per point ---------------------------------------
 
 
-def _nearest_rotation(r: np.ndarray) -> np.ndarray:
-    u, _, vt = np.linalg.svd(r)
-    d = np.sign(np.linalg.det(u @ vt))
-    u[..., :, -1] *= d[..., None]
-    return u @ vt
-
-
-def _project_points(manifold: Manifold, p):
-    """Exact projection of points that are already within tolerance of the manifold."""
-    if isinstance(manifold, Product):
-        return tuple(_project_points(f, x) for f, x in zip(manifold.factors, p, strict=True))
-    p = np.array(p, dtype=np.float64)
-    kind = type(manifold).__name__
-    if isinstance(manifold, Sphere) or (kind == "SO3" and p.shape[-1] == 4):
-        return p / np.linalg.norm(p, axis=-1, keepdims=True)
-    if kind in ("SO3", "SO"):
-        return _nearest_rotation(p)
-    if kind == "SE3":
-        p[:, :3, :3] = _nearest_rotation(p[:, :3, :3])
-        p[:, 3, :] = (0.0, 0.0, 0.0, 1.0)
-    return p
-
-
-def _project_tangents(manifold: Manifold, p, v):
-    """Make sphere velocities exactly tangent (the identity elsewhere)."""
-    if isinstance(manifold, Product):
-        return tuple(
-            _project_tangents(f, x, w) for f, x, w in zip(manifold.factors, p, v, strict=True)
-        )
-    if isinstance(manifold, Sphere):
-        v = np.asarray(v, dtype=np.float64)
-        return v - np.sum(p * v, axis=-1, keepdims=True) * p
-    return v
-
-
-def _rotation_errors(r: np.ndarray) -> np.ndarray:
-    eye = np.eye(r.shape[-1])
-    gram = np.einsum("nji,njk->nik", r, r) - eye
-    return np.linalg.norm(gram.reshape(r.shape[0], -1), axis=1) + np.abs(np.linalg.det(r) - 1)
-
-
-def _point_errors(manifold: Manifold, p) -> np.ndarray:
-    """Per-point distance from the manifold, as the manifold's ``point_error`` (in numpy)."""
-    if isinstance(manifold, Product):
-        errs = [_point_errors(f, x) for f, x in zip(manifold.factors, p, strict=True)]
-        return np.max(np.stack(errs), axis=0)
-    p = np.asarray(p, dtype=np.float64)
-    kind = type(manifold).__name__
-    if isinstance(manifold, Euclidean):
-        return np.zeros(p.shape[0])
-    if isinstance(manifold, Sphere) or (kind == "SO3" and p.shape[-1] == 4):
-        return np.abs(np.linalg.norm(p, axis=-1) - 1.0)
-    if kind in ("SO3", "SO"):
-        return _rotation_errors(p)
-    if kind == "SE3":
-        bottom = np.linalg.norm(p[:, 3, :] - np.array([0.0, 0.0, 0.0, 1.0]), axis=-1)
-        return _rotation_errors(p[:, :3, :3]) + bottom
-    import jax  # another manifold: its own point_error
-
-    return np.asarray(jax.vmap(manifold.point_error)(p))
-
-
-def _tangent_errors(manifold: Manifold, p, v) -> np.ndarray:
-    if isinstance(manifold, Product):
-        errs = [_tangent_errors(f, x, w) for f, x, w in zip(manifold.factors, p, v, strict=True)]
-        return np.max(np.stack(errs), axis=0)
-    if isinstance(manifold, Sphere):
-        return np.abs(np.sum(np.asarray(p) * np.asarray(v), axis=-1))
-    return np.zeros(np.asarray(v).shape[0])
-
-
-def _derivatives_errors(manifold: Manifold, p, derivatives, n: int) -> np.ndarray:
-    """``manifold.derivatives_error`` per frame (nonzero only where a factor is a sphere)."""
-    factors = manifold.factors if isinstance(manifold, Product) else (manifold,)
-    if not any(isinstance(f, Sphere) for f in factors):
-        return np.zeros(n)
+def per_point(method, *trees):
+    """``method`` (a manifold's per-point check or projection: ``point_error``,
+    ``project_point``, ``tangent_error``, ...) on every point of ``trees`` (numpy arrays with a
+    leading axis of points, or tuples of them on a Product), vmapped, in float64 whatever the
+    ``jax_enable_x64`` setting (the file's digits are kept), returned as numpy. The file layer
+    asks the manifold; it never re-derives its geometry."""
     import jax
 
-    return np.asarray(jax.vmap(manifold.derivatives_error)(p, tuple(derivatives)))
+    with jax.enable_x64(True):
+        args = jax.tree.map(lambda a: np.asarray(a, np.float64), trees)
+        return jax.tree.map(np.asarray, jax.vmap(method)(*args))
 
 
 # --- frames ------------------------------------------------------------------------------------
@@ -736,18 +667,18 @@ def read_frames(
                 i,
             )
     points = unflatten(pts, man.point_shape)
-    perr = _point_errors(man, points)
+    perr = per_point(man.point_error, points)
     bad = np.flatnonzero(~(perr <= tol))
     if bad.size:
         i = int(bad[0])
         raise err(
             f"point is not on {manifold_name(man)} (error {perr[i]:.3g} > tolerance {tol:g})", i
         )
-    points = _project_points(man, points)
+    points = per_point(man.project_point, points)
     derivatives = [unflatten(d, man.tangent_shape) for d in derivs]
     if derivatives:
         v = derivatives[0]
-        terr = _tangent_errors(man, points, v)
+        terr = per_point(man.tangent_error, points, v)
         vnorm = np.linalg.norm(derivs[0], axis=1)
         bad = np.flatnonzero(~(terr <= tol * (1.0 + vnorm)))
         if bad.size:
@@ -757,9 +688,9 @@ def read_frames(
                 f"(|<p, v>| = {terr[i]:.3g})",
                 i,
             )
-        derivatives[0] = _project_tangents(man, points, v)
+        derivatives[0] = per_point(man.project_tangent, points, v)
     if len(derivatives) >= 2:
-        derr = _derivatives_errors(man, points, derivatives, n)
+        derr = per_point(man.derivatives_error, points, tuple(derivatives))
         bad = np.flatnonzero(~(derr <= tol))
         if bad.size:
             i = int(bad[0])

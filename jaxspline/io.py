@@ -53,6 +53,7 @@ from ._io import (
     atomic_write,
     manifold_name,
     parse_manifold,
+    per_point,
     read_frames,
     write_frames,
 )
@@ -155,22 +156,18 @@ def _is_pose_manifold(man) -> bool:
 
 def _quaternion_to_matrix(q):
     """(n, 4) unit quaternions (w, x, y, z) -> (n, 3, 3) rotation matrices, through the
-    library's ``quaternion_to_matrix``."""
-    import jax.numpy as jnp
-
+    library's ``quaternion_to_matrix`` (float64: :func:`~jaxspline._io.per_point`)."""
     from .manifolds._so3 import quaternion_to_matrix
 
-    return np.asarray(quaternion_to_matrix(jnp.asarray(q, jnp.float64)))
+    return per_point(quaternion_to_matrix, q)
 
 
 def _matrix_to_quaternion(r):
     """(n, 3, 3) rotations -> (n, 4) unit quaternions (w, x, y, z), through the library's
-    ``matrix_to_quaternion`` (Shepperd/Markley)."""
-    import jax.numpy as jnp
-
+    ``matrix_to_quaternion`` (Shepperd/Markley; float64)."""
     from .manifolds._so3 import matrix_to_quaternion
 
-    return np.asarray(matrix_to_quaternion(jnp.asarray(r, jnp.float64)))
+    return per_point(matrix_to_quaternion, r)
 
 
 def _continuous_signs(q):
@@ -213,29 +210,22 @@ def _points_to_poses(man, points):
 
 def _linear_velocities_of(man, points, velocities):
     """The position's time derivative ẋ (n, 3) from velocities in tangent coordinates."""
-    import jax
-    import jax.numpy as jnp
-
-    to = jax.tree.map(jnp.asarray, (points, velocities))
-    amb = jax.vmap(man.to_ambient)(*to)
-    return np.asarray(amb[:, :3, 3] if isinstance(man, SE3) else amb[1])
+    amb = per_point(man.to_ambient, points, velocities)
+    return amb[:, :3, 3] if isinstance(man, SE3) else amb[1]
 
 
 def merge_linear_velocities(man, points, velocities, linear):
     """Velocities (tangent coordinates) whose position part is replaced by the recorded ẋ
     (n, 3): the ambient velocity keeps its rotation part and takes ẋ, then is projected back
     (on SE3 the twist's v = ẋ − ω × x in the spatial convention, Rᵀẋ in the body one)."""
-    import jax
-    import jax.numpy as jnp
-
-    pts = jax.tree.map(jnp.asarray, points)
-    amb = jax.vmap(man.to_ambient)(pts, jax.tree.map(jnp.asarray, velocities))
-    lin = jnp.asarray(linear)
+    amb = per_point(man.to_ambient, points, velocities)
+    lin = np.asarray(linear, np.float64)
     if isinstance(man, SE3):
-        amb = amb.at[:, :3, 3].set(lin)
+        amb = amb.copy()
+        amb[:, :3, 3] = lin
     else:
         amb = (amb[0], lin)
-    return jax.tree.map(np.asarray, jax.vmap(man.project)(pts, amb))
+    return per_point(man.project, points, amb)
 
 
 # --- reading ------------------------------------------------------------------------------------
@@ -293,8 +283,9 @@ def _check_times(path, t, lines):
 
 
 def _check_quaternions(path, q, lines, tol):
-    norm = np.linalg.norm(q, axis=-1)
-    bad = np.flatnonzero(~(np.abs(norm - 1.0) <= tol))
+    norm = np.linalg.norm(q, axis=-1)  # for the message; the check is SO3's own
+    err = per_point(SO3(representation="quaternion").point_error, q)
+    bad = np.flatnonzero(~(err <= tol))
     if bad.size:
         i = int(bad[0])
         raise FrameFileError(
@@ -304,12 +295,11 @@ def _check_quaternions(path, q, lines, tol):
             i + 1,
             int(lines[i]),
         )
-    return q / norm[:, None]
+    return per_point(SO3(representation="quaternion").project_point, q)
 
 
 def _check_rotations(path, r, lines, tol):
-    gram = np.einsum("nji,njk->nik", r, r) - np.eye(3)
-    err = np.linalg.norm(gram.reshape(len(r), -1), axis=1) + np.abs(np.linalg.det(r) - 1.0)
+    err = per_point(SO3().point_error, r)
     bad = np.flatnonzero(~(err <= tol))
     if bad.size:
         i = int(bad[0])
@@ -320,11 +310,7 @@ def _check_rotations(path, r, lines, tol):
             i + 1,
             int(lines[i]),
         )
-    import jax.numpy as jnp
-
-    from .manifolds._lie import nearest_rotation
-
-    return np.asarray(nearest_rotation(jnp.asarray(r, jnp.float64)))
+    return per_point(SO3().project_point, r)
 
 
 def _finite(path, values, lines):
@@ -551,10 +537,12 @@ def complete_derivatives(
         )
     man = frames.manifold
     order = order if order is not None else min(2, man.max_order)
-    pts = jax.tree.map(jnp.asarray, frames.points)
     method = "central" if source == "file" else source
-    est = estimate_derivatives(jnp.asarray(frames.times), pts, man, order=order, method=method, m=m)
-    est = [jax.tree.map(np.asarray, d) for d in est]
+    with jax.enable_x64(True):  # the file's float64 digits, whatever the session's setting
+        pts = jax.tree.map(lambda a: jnp.asarray(a, jnp.float64), frames.points)
+        times = jnp.asarray(frames.times, jnp.float64)
+        est = estimate_derivatives(times, pts, man, order=order, method=method, m=m)
+        est = [jax.tree.map(np.asarray, d) for d in est]
     names = ["velocities", "accelerations"][:order]
     if source == "file":
         est[0] = merge_linear_velocities(man, frames.points, est[0], frames.linear_velocities)

@@ -15,6 +15,8 @@ float64. Claims and tolerances:
 * Bad files give one ``FrameFileError`` naming file, row and line; the CLI exits 2.
 """
 
+import os
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -307,3 +309,39 @@ def test_rounded_points_are_projected(name):
         far = (far[0], points[1])
     with pytest.raises(ValueError, match="project_point"):
         js.interpolate(times, far, *derivs, m=2, manifold=man)
+
+
+def test_files_are_read_in_float64_without_x64(tmp_path):
+    """The file layer computes in float64 whatever the session's ``jax_enable_x64`` (its
+    checks and projections are the manifolds' own, run by ``_io.per_point``): in a fresh
+    process with x64 off, a TUM file with 6-decimal quaternions gives rotation matrices
+    orthogonal to 1e-14 (float32 would leave ~1e-7), and EuRoC-style estimated derivatives
+    come back float64."""
+    import subprocess
+    import sys
+
+    path = tmp_path / "q.tum"
+    rng = np.random.default_rng(3)
+    q = rng.normal(size=(6, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    rows = [
+        f"{0.1 * i:.6f} 1 2 {i} {b:.6f} {c:.6f} {d:.6f} {a:.6f}" for i, (a, b, c, d) in enumerate(q)
+    ]
+    path.write_text("\n".join(rows) + "\n")
+    code = f"""
+import jax, numpy as np
+import jaxspline.io as jio
+assert not jax.config.jax_enable_x64
+frames = jio.read_trajectory({str(path)!r})
+r = frames.points[0]
+err = np.abs(np.einsum("nji,njk->nik", r, r) - np.eye(3)).max()
+done, _ = jio.complete_derivatives(frames)
+dtypes = {{np.asarray(leaf).dtype.name for d in done.derivatives for leaf in jax.tree.leaves(d)}}
+print(r.dtype.name, err < 1e-14, sorted(dtypes))
+"""
+    env = {k: v for k, v in os.environ.items() if k != "JAX_ENABLE_X64"}
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.split("\n")[-2] == "float64 True ['float64']", out.stdout

@@ -213,6 +213,13 @@ class Manifold(abc.ABC):
         del p, v
         return jnp.zeros(())
 
+    def project_tangent(self, p: Array, v: Array) -> Array:
+        """The tangent vector at p nearest to v, both in tangent coordinates: v itself where
+        every tangent coordinate is tangent (R^d, Lie groups); spheres remove the normal part
+        of rounded data. One point."""
+        del p
+        return v
+
     def from_normal_coordinates(self, a: tuple) -> tuple:
         """Frame data (orders 1..K, K <= 3) of a curve s through a knot p from the derivatives
         ``a`` = (ċ, c̈, c⃛) at the knot of its log coordinates c(t) = log(p, s(t)) (tangent

@@ -209,3 +209,7 @@ class Product(Manifold):
         """The largest of the factors' tangent errors."""
         errors = self._map("tangent_error", self._check(p, "p"), self._check(v, "v"))
         return functools.reduce(jnp.maximum, errors)
+
+    def project_tangent(self, p, v):
+        """Factor by factor."""
+        return self._map("project_tangent", self._check(p, "p"), self._check(v, "v"))

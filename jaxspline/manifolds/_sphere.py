@@ -335,6 +335,10 @@ class Sphere(Manifold):
         """|⟨p, v⟩|."""
         return jnp.abs(jnp.dot(p, v))
 
+    def project_tangent(self, p, v):
+        """``v − ⟨v, p⟩ p`` (tangent coordinates are ambient: :meth:`project`)."""
+        return self.project(p, v)
+
 
 def _dot(a: tuple, b: tuple):
     """⟨a, b⟩ of vectors given as columns."""
