@@ -246,7 +246,15 @@ def _grid_tau(num, dtype):
 def uniform_times(spline: Spline, num_per_segment: int, endpoint: bool = True) -> Array:
     """The times sampled by :func:`sample_uniform`: t_i + (j / M) h_i for every segment i and
     j = 0..M−1 (M = ``num_per_segment``), segment by segment, then t_{n−1} if ``endpoint``.
-    Shape ``((n − 1) M + endpoint,)``."""
+    Shape ``((n − 1) M + endpoint,)``.
+
+    Examples:
+        >>> import jax.numpy as jnp, jaxspline as js
+        >>> line = js.interpolate(jnp.array([0.0, 2.0]), jnp.array([[0.0, 0.0], [2.0, 0.0]]),
+        ...                       jnp.array([[1.0, 0.0], [1.0, 0.0]]), m=2)   # s(t) = (t, 0)
+        >>> js.uniform_times(line, 4).tolist()
+        [0.0, 0.5, 1.0, 1.5, 2.0]
+    """
     times = spline.times
     h = times[1:] - times[:-1]
     tau = _grid_tau(_check_num(num_per_segment), spline.dtype)

@@ -233,6 +233,17 @@ def fit(
       rtol: gradient tolerance relative to the initial gradient.
       periodic: a closed spline (``interpolate(..., periodic=True)``): the last knot's frame is
         the first's, so the fit is C^m across the wrap (for samples of a loop).
+
+    Examples:
+        >>> import jax.numpy as jnp, jaxspline as js
+        >>> t = jnp.linspace(0.0, 2.0, 21)
+        >>> y = jnp.stack([t, t**2], axis=1)                      # samples of (t, t²)
+        >>> s = js.fit(t, y, knot_spacing=0.5, k=2, smoothness=0.0)   # no energy term
+        >>> bool(jnp.abs(s(t) - y).max() < 1e-9)   # a 2-frame spline holds t² exactly
+        True
+        >>> s = js.fit(t, y, knot_spacing=0.5, k=2)   # the default λ smooths a little
+        >>> bool(jnp.abs(s(t) - y).max() < 1e-2)
+        True
     """
     if robust not in ROBUST_LOSSES:
         raise ValueError(f"fit: `robust` must be one of {ROBUST_LOSSES}; got {robust!r}")

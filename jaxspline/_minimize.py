@@ -38,6 +38,14 @@ class TuneStatus(enum.IntEnum):
 
     An ``IntEnum``: ``history.status == TuneStatus.GRADIENT_TOLERANCE`` works on the traced or
     batched integer array, and ``TuneStatus(int(history.status))`` names a concrete one.
+
+    Examples:
+        >>> import jax.numpy as jnp, jaxspline as js
+        >>> s = js.interpolate(jnp.arange(4.0), jnp.array([[0.0], [1.0], [3.0], [2.0]]),
+        ...                    jnp.zeros((4, 1)), m=2)
+        >>> _, hist = js.tune(s, "acceleration", free="velocities", steps=50)
+        >>> js.TuneStatus(int(hist.status)), js.TuneStatus(int(hist.status)).description
+        (<TuneStatus.GRADIENT_TOLERANCE: 1>, 'gradient tolerance met')
     """
 
     #: the step limit (``steps``) was reached
@@ -136,6 +144,15 @@ class LBFGS(NamedTuple):
     finite; near the roundoff floor Hager & Zhang's approximate decrease test is accepted too),
     doubles α (or bisects) when the curvature condition ∇f(x+αd)·d >= c2 ∇f·d fails, and
     accepts when both hold, so that y·s > 0 for every memory pair.
+
+    Examples:
+        >>> import jax.numpy as jnp, jaxspline as js
+        >>> s = js.interpolate(jnp.arange(4.0), jnp.array([[0.0], [1.0], [3.0], [2.0]]),
+        ...                    jnp.zeros((4, 1)), m=2)
+        >>> opt = js.LBFGS(memory_size=3)
+        >>> fine, hist = js.tune(s, "acceleration", free="velocities", optimizer=opt)
+        >>> bool(hist.converged), bool(hist.loss[-1] < hist.loss[0])
+        (True, True)
     """
 
     memory_size: int = 10

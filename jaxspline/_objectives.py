@@ -246,12 +246,27 @@ def arc_length(spline: Spline, *, nodes: int = DEFAULT_NODES) -> Array:
 
     The integrand is not polynomial, so the result is a quadrature approximation in R^d too.
     The square root is guarded so the gradient is finite where the speed vanishes.
+
+    Examples:
+        >>> import jax.numpy as jnp, jaxspline as js
+        >>> line = js.interpolate(jnp.array([0.0, 2.0]), jnp.array([[0.0, 0.0], [2.0, 0.0]]),
+        ...                       jnp.array([[1.0, 0.0], [1.0, 0.0]]), m=2)   # s(t) = (t, 0)
+        >>> round(float(js.arc_length(line)), 9)
+        2.0
     """
     return _quadrature(spline, 1, _safe_sqrt, nodes)
 
 
 def total_time(spline: Spline) -> Array:
-    """t_{n−1} − t_0 (a scalar; differentiable in the knot times)."""
+    """t_{n−1} − t_0 (a scalar; differentiable in the knot times).
+
+    Examples:
+        >>> import jax.numpy as jnp, jaxspline as js
+        >>> line = js.interpolate(jnp.array([0.0, 2.0]), jnp.array([[0.0, 0.0], [2.0, 0.0]]),
+        ...                       jnp.array([[1.0, 0.0], [1.0, 0.0]]), m=2)   # s(t) = (t, 0)
+        >>> float(js.total_time(line))
+        2.0
+    """
     return spline.times[-1] - spline.times[0]
 
 
@@ -262,6 +277,13 @@ def peak_speed(spline: Spline, *, samples: int = DEFAULT_SAMPLES, p: float | Non
     gradient is that of the maximising sample). ``p >= 2``: the smooth p-norm
     (Σ_k ‖ṡ(t_k)‖^p)^{1/p}, an upper bound of the sampled max within a factor N^{1/p}
     (N = samples·(n − 1)); use it as a differentiable surrogate.
+
+    Examples:
+        >>> import jax.numpy as jnp, jaxspline as js
+        >>> line = js.interpolate(jnp.array([0.0, 2.0]), jnp.array([[0.0, 0.0], [2.0, 0.0]]),
+        ...                       jnp.array([[1.0, 0.0], [1.0, 0.0]]), m=2)   # s(t) = (t, 0)
+        >>> round(float(js.peak_speed(line)), 9)
+        1.0
     """
     return _peak(_uniform_sq_norm(spline, 1, samples), p)
 
@@ -270,19 +292,43 @@ def peak_acceleration(
     spline: Spline, *, samples: int = DEFAULT_SAMPLES, p: float | None = None
 ) -> Array:
     """Peak (covariant) acceleration max_t ‖D ṡ/dt‖ over a uniform grid; ``p`` as
-    :func:`peak_speed`. In R^d, ‖s̈‖."""
+    :func:`peak_speed`. In R^d, ‖s̈‖.
+
+    Examples:
+        >>> import jax.numpy as jnp, jaxspline as js
+        >>> line = js.interpolate(jnp.array([0.0, 2.0]), jnp.array([[0.0, 0.0], [2.0, 0.0]]),
+        ...                       jnp.array([[1.0, 0.0], [1.0, 0.0]]), m=2)   # s(t) = (t, 0)
+        >>> round(float(js.peak_acceleration(line)), 9)
+        0.0
+    """
     return _peak(_uniform_sq_norm(spline, 2, samples), p)
 
 
 def speed_limit_penalty(spline: Spline, vmax: Data, *, nodes: int = DEFAULT_NODES) -> Array:
     """∫ max(0, ‖ṡ‖² − vmax²)² dt: zero when the speed stays below ``vmax``, C¹ in the
-    parameters, growing like the fourth power of the excess. By quadrature."""
+    parameters, growing like the fourth power of the excess. By quadrature.
+
+    Examples:
+        >>> import jax.numpy as jnp, jaxspline as js
+        >>> line = js.interpolate(jnp.array([0.0, 2.0]), jnp.array([[0.0, 0.0], [2.0, 0.0]]),
+        ...                       jnp.array([[1.0, 0.0], [1.0, 0.0]]), m=2)   # s(t) = (t, 0)
+        >>> float(js.speed_limit_penalty(line, 2.0)), bool(js.speed_limit_penalty(line, 0.5) > 0)
+        (0.0, True)
+    """
     vmax = jnp.asarray(vmax, dtype=spline.dtype)
     return _quadrature(spline, 1, lambda sq: jnp.maximum(sq - vmax**2, 0.0) ** 2, nodes)
 
 
 def acceleration_limit_penalty(spline: Spline, amax: Data, *, nodes: int = DEFAULT_NODES) -> Array:
-    """∫ max(0, ‖D ṡ/dt‖² − amax²)² dt, as :func:`speed_limit_penalty` for the acceleration."""
+    """∫ max(0, ‖D ṡ/dt‖² − amax²)² dt, as :func:`speed_limit_penalty` for the acceleration.
+
+    Examples:
+        >>> import jax.numpy as jnp, jaxspline as js
+        >>> line = js.interpolate(jnp.array([0.0, 2.0]), jnp.array([[0.0, 0.0], [2.0, 0.0]]),
+        ...                       jnp.array([[1.0, 0.0], [1.0, 0.0]]), m=2)   # s(t) = (t, 0)
+        >>> float(js.acceleration_limit_penalty(line, 1.0))
+        0.0
+    """
     amax = jnp.asarray(amax, dtype=spline.dtype)
     return _quadrature(spline, 2, lambda sq: jnp.maximum(sq - amax**2, 0.0) ** 2, nodes)
 
@@ -335,6 +381,15 @@ def get_objective(objective: str | Callable[[Spline], Array]) -> Callable[[Splin
     Names: ``"velocity"``, ``"acceleration"``, ``"jerk"``, ``"snap"`` (``energy`` of order
     1..4), ``"arc_length"``, ``"total_time"``, ``"peak_speed"`` and ``"peak_acceleration"``
     (the smooth p-norm surrogates with p = 16).
+
+    Examples:
+        >>> import jax.numpy as jnp, jaxspline as js
+        >>> line = js.interpolate(jnp.array([0.0, 2.0]), jnp.array([[0.0, 0.0], [2.0, 0.0]]),
+        ...                       jnp.array([[1.0, 0.0], [1.0, 0.0]]), m=2)   # s(t) = (t, 0)
+        >>> js.get_objective("jerk") is js.get_objective("jerk")
+        True
+        >>> float(js.get_objective("total_time")(line))
+        2.0
     """
     if callable(objective):
         return objective

@@ -49,7 +49,16 @@ _AXIS = "batch"
 
 def stack(splines: Iterable[Spline]) -> Spline:
     """A batch of splines (one pytree with a leading batch axis) from a list of splines with
-    the same manifold, m, number of knots and shapes."""
+    the same manifold, m, number of knots and shapes.
+
+    Examples:
+        >>> import jax, jax.numpy as jnp, jaxspline as js
+        >>> line = js.interpolate(jnp.array([0.0, 2.0]), jnp.array([[0.0, 0.0], [2.0, 0.0]]),
+        ...                       jnp.array([[1.0, 0.0], [1.0, 0.0]]), m=2)   # s(t) = (t, 0)
+        >>> batch = js.stack([line, line])
+        >>> batch.times.shape, jax.vmap(lambda s: s(jnp.array([1.0])))(batch).shape
+        ((2, 2), (2, 1, 2))
+    """
     splines = list(splines)
     if not splines:
         raise ValueError("stack: need at least one spline")
@@ -57,7 +66,13 @@ def stack(splines: Iterable[Spline]) -> Spline:
 
 
 def batch_mesh(devices: Sequence[jax.Device] | None = None) -> Mesh:
-    """A 1-D mesh with axis ``"batch"`` over ``devices`` (default: all, ``jax.devices()``)."""
+    """A 1-D mesh with axis ``"batch"`` over ``devices`` (default: all, ``jax.devices()``).
+
+    Examples:
+        >>> import jaxspline as js
+        >>> js.batch_mesh().axis_names
+        ('batch',)
+    """
     devices = jax.devices() if devices is None else list(devices)
     return Mesh(np.asarray(devices), (_AXIS,))
 
@@ -116,6 +131,14 @@ def shard_batch(
 
     Returns:
       The pytree of ``jax.vmap(fn)``, leading axis B, sharded over the mesh.
+
+    Examples:
+        >>> import jax.numpy as jnp, jaxspline as js
+        >>> line = js.interpolate(jnp.array([0.0, 2.0]), jnp.array([[0.0, 0.0], [2.0, 0.0]]),
+        ...                       jnp.array([[1.0, 0.0], [1.0, 0.0]]), m=2)   # s(t) = (t, 0)
+        >>> out = js.shard_batch(lambda s, t: s(t), js.stack([line, line]), jnp.array([0.5]))
+        >>> out.shape, out[0].tolist()
+        ((2, 1, 2), [[0.5, 0.0]])
     """
     mesh = batch_mesh() if mesh is None else mesh
     if _AXIS not in mesh.axis_names:

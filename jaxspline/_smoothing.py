@@ -95,6 +95,12 @@ class Smoothing:
     ``symmetric=True`` declares φ(1 − τ) = 1 − φ(τ) (so ψ = φ; true of φ_m). For other fixed
     coefficients ψ's coefficients are computed from φ's by a binomial transform in floating
     point.
+
+    Examples:
+        >>> import jax.numpy as jnp, jaxspline as js
+        >>> phi = js.smoothing(2)          # φ_2(τ) = 10τ³ − 15τ⁴ + 6τ⁵
+        >>> [float(phi(x)) for x in (0.0, 0.5, 1.0)], float(phi(0.5, order=1))
+        ([0.0, 0.5, 1.0], 1.875)
     """
 
     def __init__(self, m: int, coefficients, params=None, symmetric: bool = False):
@@ -213,6 +219,12 @@ def learnable_smoothing(m: int, params: Data) -> Smoothing:
     ``params`` of shape ``(q + 1,)``; ``params = [1, 0, ..., 0]`` gives φ_m exactly. The
     polynomial has degree 2m + 2q + 1. Beyond the paper (Section 5 names the drawback of φ_m
     that this family lets one trade off).
+
+    Examples:
+        >>> import jax.numpy as jnp, jaxspline as js
+        >>> phi = js.learnable_smoothing(2, jnp.array([1.0, 0.0]))   # [1, 0, ...]: φ_2 itself
+        >>> [round(float(phi(x)), 12) for x in (0.0, 0.5, 1.0)]
+        [0.0, 0.5, 1.0]
     """
     if not isinstance(m, (int, np.integer)) or m < 1:
         raise ValueError(f"learnable_smoothing: `m` must be an integer >= 1; got {m!r}")

@@ -61,6 +61,15 @@ class Spline:
 
     Build one with :func:`interpolate`. All arrays are pytree leaves; ``m``, the manifold and
     the policy are static, so ``jax.jit``, ``jax.vmap`` and ``jax.grad`` apply directly.
+
+    Examples:
+        >>> import jax.numpy as jnp, jaxspline as js
+        >>> s = js.interpolate(jnp.array([0.0, 1.0, 3.0]), jnp.array([[0.0], [1.0], [0.0]]),
+        ...                    jnp.array([[1.0], [0.0], [0.0]]), m=2)
+        >>> s.m, s.k, s.times.shape, s(jnp.array([0.0, 1.0, 3.0])).ravel().tolist()
+        (2, 1, (3,), [0.0, 1.0, 0.0])
+        >>> [round(float(x), 12) for x in s.derivative(jnp.array([0.0, 1.0]), 1).ravel()]
+        [1.0, 0.0]
     """
 
     def __init__(self, times, points, derivatives, smoothing, m, manifold, extrapolate="extend"):

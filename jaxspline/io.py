@@ -105,7 +105,13 @@ def _first_line(path) -> str:
 
 
 def detect_format(path: str | os.PathLike) -> str:
-    """The format of ``path`` by extension and content (module docstring)."""
+    """The format of ``path`` by extension and content (module docstring).
+
+    Examples:
+        >>> import jaxspline.io as jio
+        >>> jio.detect_format("run.tum"), jio.detect_format("frames.json")
+        ('tum', 'json')
+    """
     path = str(path)
     ext = os.path.splitext(path)[1].lower()
     if ext in (".json", ".npz"):
@@ -136,7 +142,15 @@ def detect_format(path: str | os.PathLike) -> str:
 
 def pose_manifold(name: str | Manifold | None = None) -> Manifold:
     """The manifold of poses: ``"so3xr3"`` (default), ``"so3-quatxr3"`` or ``"se3"``, or such a
-    manifold itself."""
+    manifold itself.
+
+    Examples:
+        >>> import jaxspline.io as jio
+        >>> jio.pose_manifold("se3")
+        SE3(convention='spatial')
+        >>> jio.pose_manifold()   # the default
+        Product(SO3(convention='spatial', representation='matrix'), Euclidean(d=3))
+    """
     man = name if isinstance(name, Manifold) else parse_manifold(name or DEFAULT_POSE_MANIFOLD)
     if not _is_pose_manifold(man):
         raise ValueError(f"poses need se3, so3xr3 or so3-quatxr3; got {manifold_name(man)}")
@@ -426,6 +440,17 @@ def read_trajectory(
       :class:`~jaxspline._io.Frames` (times (n,) in seconds, points on the manifold). Pose files
       give no derivatives; an EuRoC file with velocity columns gives ``linear_velocities``
       (n, 3), the recorded ẋ, which :func:`complete_derivatives` merges.
+
+    Examples:
+        >>> import os, tempfile, numpy as np, jaxspline.io as jio
+        >>> man = jio.pose_manifold("so3xr3")
+        >>> times = np.array([0.0, 0.5, 1.0])
+        >>> poses = (np.stack([np.eye(3)] * 3), np.array([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]]))
+        >>> path = os.path.join(tempfile.mkdtemp(), "run.tum")
+        >>> _ = jio.write_trajectory(path, times, poses, man)
+        >>> frames = jio.read_trajectory(path)
+        >>> frames.times.tolist(), frames.points[1][:, 0].tolist(), frames.derivatives
+        ([0.0, 0.5, 1.0], [0.0, 1.0, 2.0], ())
     """
     path = str(path)
     fmt = detect_format(path) if format is None else format
@@ -469,7 +494,13 @@ def read_trajectory(
 def read_times(spec: str | os.PathLike) -> np.ndarray:
     """Timestamps from ``spec``: a trajectory or frames file (its times), a text file of one
     number per line (``#`` comments; KITTI's times.txt), or a string of comma-separated
-    numbers."""
+    numbers.
+
+    Examples:
+        >>> import jaxspline.io as jio
+        >>> jio.read_times("0, 0.5, 1.25").tolist()
+        [0.0, 0.5, 1.25]
+    """
     spec = str(spec)
     if os.path.isfile(spec):
         ext = os.path.splitext(spec)[1].lower()
@@ -505,7 +536,7 @@ DERIVATIVE_SOURCES = ("file", "central", "min-energy")
 
 def complete_derivatives(
     frames: Frames, source: str | None = None, *, order: int | None = None, m: int | None = None
-) -> Frames:
+) -> tuple[Frames, str]:
     """``(frames, description)``: the frames with derivatives to interpolate with.
 
     ``source``: ``"file"`` (the file's derivatives; an EuRoC file's recorded linear velocities
@@ -514,6 +545,19 @@ def complete_derivatives(
     ``"file"`` when the file has derivatives, else ``"central"``. Estimated frames have
     ``order`` derivatives (default 2 where the manifold takes 2-frames, else 1: accelerations
     make a spline through recorded motion markedly more accurate than velocities alone).
+
+    Examples:
+        >>> import os, tempfile, numpy as np, jaxspline.io as jio
+        >>> man = jio.pose_manifold("so3xr3")
+        >>> times = np.array([0.0, 0.5, 1.0])
+        >>> poses = (np.stack([np.eye(3)] * 3), np.array([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]]))
+        >>> path = os.path.join(tempfile.mkdtemp(), "run.tum")
+        >>> _ = jio.write_trajectory(path, times, poses, man)
+        >>> frames, how = jio.complete_derivatives(jio.read_trajectory(path), order=1)
+        >>> how
+        'velocities estimated from the points (central differences)'
+        >>> [round(float(x), 9) + 0.0 for x in frames.derivatives[0][1][1]]   # ẋ at t = 0.5
+        [2.0, 0.0, 0.0]
     """
     import dataclasses
 
@@ -604,7 +648,19 @@ def write_trajectory(
     velocity ẋ (from the first derivative) in its ``v_RS_R_*`` columns; the frames formats keep
     everything (and ``m``, the smoothness order). Pose formats need a pose manifold
     (:func:`pose_manifold`). ``format``: default :func:`output_format` of ``path`` and ``like``
-    (the input's format)."""
+    (the input's format).
+
+    Examples:
+        >>> import os, tempfile, numpy as np, jaxspline.io as jio
+        >>> man = jio.pose_manifold("so3xr3")
+        >>> times = np.array([0.0, 0.5, 1.0])
+        >>> poses = (np.stack([np.eye(3)] * 3), np.array([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]]))
+        >>> path = os.path.join(tempfile.mkdtemp(), "run.tum")
+        >>> jio.write_trajectory(path, times, poses, man)
+        'tum'
+        >>> open(path).read().splitlines()[2]   # t, x y z, qx qy qz qw (scalar last)
+        '0.5 1.0 0.0 0.0 0.0 0.0 0.0 1.0'
+    """
     path = str(path)
     fmt = output_format(path, format, like)
     directory = os.path.dirname(os.path.abspath(path))

@@ -131,3 +131,24 @@ def test_the_docs_site_references_every_public_name():
     for page in (ROOT / "docs").glob("*.md"):
         for section in re.findall(r'--8<-- "README.md:(\w+)"', page.read_text()):
             assert f"[start:{section}]" in readme and f"[end:{section}]" in readme, section
+
+
+def test_every_public_function_has_a_runnable_example():
+    """Each public function of ``jaxspline`` and ``jaxspline.io`` carries a ``>>>`` example
+    (run by :func:`test_docstring_examples`), and so do the classes a user builds; the result
+    records (``TuneHistory``, ``FitInfo``, ``RetimeInfo``) and the abstract ``Manifold`` are
+    described by their attributes."""
+    import inspect
+
+    import jaxspline.io
+
+    records = {"TuneHistory", "FitInfo", "RetimeInfo", "Manifold"}
+    bare = [
+        f"{mod.__name__}.{name}"
+        for mod in (jaxspline, jaxspline.io)
+        for name in mod.__all__
+        if (inspect.isfunction(getattr(mod, name)) or inspect.isclass(getattr(mod, name)))
+        and name not in records
+        and ">>>" not in (getattr(mod, name).__doc__ or "")
+    ]
+    assert not bare, f"public names without a >>> example: {bare}"

@@ -21,6 +21,13 @@ class Euclidean(Manifold):
     ``geodesic(p, q, w) = (1 − w) p + w q`` makes the two-step segment eq. (10), and
     :meth:`component` is the Taylor polynomial of a k-frame (Section 3), so k-frames of any
     order are accepted.
+
+    Examples:
+        >>> import jax.numpy as jnp
+        >>> from jaxspline.manifolds import Euclidean
+        >>> E = Euclidean(2)
+        >>> E.point_shape, E.geodesic(jnp.zeros(2), jnp.ones(2), 0.25).tolist()
+        ((2,), [0.25, 0.25])
     """
 
     d: int
