@@ -201,3 +201,38 @@ def test_every_program_jaxspline_jits_takes_its_compiler_options():
         jax.jit(lambda: js.sample_uniform(s, 5))(), js.sample_uniform(s, 5)
     )
     assert f.top._cache_size() == 1  # the eager call; the nested one is traced inline
+
+
+def test_imports_run_one_way():
+    """The layers of the command line import downwards only (issue 14, item 5): the frames
+    layer (``_io``) imports neither the formats (``io``) nor anything above it; the formats
+    import neither the plots, the demo nor the CLI; the plots import neither the demo nor
+    the CLI; the demo imports not the CLI; nothing imports the CLI. Read from the sources
+    (``ast``: every ``from . import`` and ``from .x import``, at any depth)."""
+    import ast
+    import pathlib
+
+    root = pathlib.Path(js.__file__).parent
+
+    def imported(name):
+        tree = ast.parse((root / f"{name}.py").read_text())
+        found = set()
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and node.level == 1:
+                if node.module:
+                    found.add(node.module.split(".")[0])
+                else:
+                    found.update(a.name for a in node.names)
+        return found
+
+    above = {
+        "_io": {"io", "_plots", "_demo", "cli"},
+        "io": {"_plots", "_demo", "cli"},
+        "_plots": {"_demo", "cli"},
+        "_demo": {"cli"},
+    }
+    for name, forbidden in above.items():
+        assert not imported(name) & forbidden, (name, imported(name) & forbidden)
+    for path in root.glob("*.py"):
+        if path.stem != "cli":
+            assert "cli" not in imported(path.stem), path.stem
