@@ -5,7 +5,9 @@ A smooth rigid-body motion (sinusoids of 0.1-0.5 Hz, accelerations of ~1 m/s² a
 sampled at 200 Hz for 20 s, with Gaussian noise of 5 mm per position axis and 0.5° per rotation
 axis. scipy: ``make_smoothing_spline`` with its GCV λ on each position axis and on each
 rotation-vector coordinate (unwrapped). jaxspline: ``js.fit`` on SO3 x R^3 with knots every
-0.2 s, k = 1 and k = 2, default λ. Errors: RMS against the clean motion at the sample times.
+0.2 s, k = 1 and k = 2, the acceleration and the jerk penalty, λ by its default (GCV per
+channel). Errors: RMS against the clean motion at the sample times. Times: each fit's first
+call (compile included) in this process.
 """
 
 from __future__ import annotations
@@ -59,18 +61,29 @@ def run(rate=200.0, duration=20.0, sigma_pos=0.005, sigma_deg=0.5, spacing=0.2, 
     )
     man = js.Product(js.SO3(), js.Euclidean(3))
     samples = (jnp.asarray(noisy_rot.as_matrix()), jnp.asarray(noisy_pos))
-    for k in (1, 2):
-        start = time.perf_counter()
-        s, info = js.fit(t, samples, knot_spacing=spacing, manifold=man, k=k, info=True, steps=300)
-        r, x = s(jnp.asarray(t))
-        rows.append(
-            (
-                f"jaxspline fit, k = {k}, knots every {spacing} s",
-                pos_rms(x),
-                rot_rms(Rotation.from_matrix(np.asarray(r))),
-                time.perf_counter() - start,
+    for penalty in ("acceleration", "jerk"):
+        for k in (1, 2):
+            start = time.perf_counter()
+            s, info = js.fit(
+                t,
+                samples,
+                knot_spacing=spacing,
+                manifold=man,
+                k=k,
+                penalty=penalty,
+                info=True,
+                steps=300,
             )
-        )
+            r, x = s(jnp.asarray(t))
+            lams = ", ".join(f"{v:.2g}" for v in info.smoothness)
+            rows.append(
+                (
+                    f"jaxspline fit, k = {k}, {penalty} penalty, GCV λ = ({lams})",
+                    pos_rms(x),
+                    rot_rms(Rotation.from_matrix(np.asarray(r))),
+                    time.perf_counter() - start,
+                )
+            )
     return rows
 
 

@@ -4,13 +4,16 @@ Given samples (t_j, y_j), j = 1..N, on a manifold and knot times T_0 < ... < T_{
 about every ``knot_spacing``: :func:`knot_grid`), find the frames (points p_i and derivatives
 of orders 1..k) of the C^m two-step spline s minimising
 
-    F = Σ_j w_j ρ(‖log(s(t_j), y_j)‖²) / Σ_j w_j  +  λ E_2(s) / (T_{n−1} − T_0)
+    F = Σ_j w_j ρ(‖log(s(t_j), y_j)‖²) / Σ_j w_j  +  Σ_c λ_c E_j(s_c) / (T_{n−1} − T_0)
 
 with ``log`` the manifold's (tangent coordinates at s(t_j); on SO3 the rotation vector of
-s(t_j)⁻¹ y_j, spatial or body; on spheres the geodesic), ‖·‖ its ``inner``, E_2 the energy of
-the covariant acceleration (``js.energy(s, 2)``) and ρ the identity, Huber
+s(t_j)⁻¹ y_j, spatial or body; on spheres the geodesic), ‖·‖ its ``inner``, E_j the energy of
+the covariant derivative of order j (``js.energy(s, j)``; ``penalty``: j = 2, the covariant
+acceleration, by default; 3, the jerk, suits smooth motions better) of the spline s_c of each
+channel c (the factors of a product, each with its own λ_c; else one) and ρ the identity, Huber
 (ρ(r²) = r² for r <= δ, 2δr − δ² beyond) or Cauchy (δ² log(1 + r²/δ²)). Both terms are means
-(per sample, per unit time), so λ does not depend on the number of samples or the duration.
+(per sample, per unit time), so λ does not depend on the number of samples or the duration,
+nor on the spatial units (both terms scale with their square); its unit is time^(2j−2).
 
 Parameters: the knot points move along the manifold (p_i = exp(p_i⁰, δ_i), δ_i in tangent
 coordinates, projected onto the tangent space on spheres) and the derivatives are free
@@ -20,12 +23,19 @@ times fall in fixed segments, so the residuals evaluate each segment formula at 
 (no knot search inside the loss). The optimiser is the L-BFGS loop of :func:`~jaxspline.tune`
 (one ``value_and_grad`` compiled once).
 
-Default λ (``smoothness=None``): :data:`DEFAULT_SMOOTHNESS` = 1e-5 (time units⁴; λ is
-independent of the spatial units, since both terms scale with their square). It is a mild
-regulariser, measured on motion-capture-like data (benchmarks/fit.py: 200 Hz, noise 5 mm and
-0.5°, knots every 0.1-0.2 s) where λ from 1e-5 to 1e-4 came within 15% of scipy's GCV
-smoothing spline and λ >= 1e-3 over-smoothed; the best λ depends on the noise and the motion,
-so pass ``smoothness`` for other data.
+Default λ (``smoothness=None``): generalised cross-validation (GCV, jaxspline/_gcv.py), channel
+by channel. GCV(λ) = RSS(λ)/(1 − dof(λ)/N)² is evaluated on the quadratic model of F around
+a fit (Gauss–Newton for the data term, the penalty's Hessian without its curvature terms, both
+block tridiagonal, O(n) per λ) for a grid of λ; the minimiser is refitted, and the model is
+re-expanded at the new fit until λ moves by less than :data:`GCV_RTOL` decades (at most
+:data:`GCV_ROUNDS` rounds; the first fit uses λ = tr A / tr B, where the curvatures of the two
+terms balance). In R^d the model is exact, so this is the GCV choice of the linear smoother;
+on a manifold it is the GCV of the fit's linearisation. With a robust loss the data term is
+weighted as in iteratively reweighted least squares (ω_j ∝ w_j ρ'(‖r_j‖²)). For a closed fit
+the model is the open one on the same knots (the tie of the last knot to the first is
+neglected). Measured on motion-capture-like data (benchmarks/fit.py: 200 Hz for 20 s, noise
+5 mm and 0.5°, knots every 0.2 s), the GCV λ came within 10% of the best λ of a grid in error
+against the clean motion, on positions and rotations.
 """
 
 from __future__ import annotations
@@ -39,6 +49,7 @@ import numpy as np
 
 from ._compile import LOOP_COMPILER_OPTIONS, jit
 from ._estimate import estimate_derivatives
+from ._gcv import gcv_weight
 from ._minimize import LBFGS, minimize
 from ._objectives import energy
 from ._spline import Spline, as_arrays, interpolate
@@ -49,8 +60,12 @@ from .manifolds._base import Manifold
 
 __all__ = ["fit", "FitInfo", "ROBUST_LOSSES", "knot_grid"]
 
-#: λ when ``smoothness=None`` (module docstring).
-DEFAULT_SMOOTHNESS = 1e-5
+#: With ``smoothness=None``: after the fit with λ chosen at the start, at most this many rounds
+#: of GCV at the fit and a refit, until λ moves by less than GCV_RTOL decades.
+GCV_ROUNDS = 3
+GCV_RTOL = 0.05
+#: The penalties of :func:`fit`: the energy E_j of the covariant derivative of order j.
+PENALTIES = {"velocity": 1, "acceleration": 2, "jerk": 3, "snap": 4}
 #: The robust losses ρ of :func:`fit`.
 ROBUST_LOSSES = (None, "huber", "cauchy")
 
@@ -63,8 +78,9 @@ class FitInfo(NamedTuple):
         residual norms ‖log(s(t_j), y_j)‖ of the starting and of the fitted spline.
       loss: the objective at every L-BFGS step, (steps + 1,).
       converged: the gradient criterion held (or no further decrease was possible).
-      num_steps: accepted L-BFGS steps.
-      smoothness: the λ used.
+      num_steps: accepted L-BFGS steps (of all the fits, with ``smoothness=None``).
+      smoothness: the λ of each channel, chosen by GCV or given.
+      penalty: the name of the energy E_j weighted by λ (``"acceleration"``, ``"jerk"``, ...).
     """
 
     rms_before: tuple
@@ -72,7 +88,8 @@ class FitInfo(NamedTuple):
     loss: np.ndarray
     converged: bool
     num_steps: int
-    smoothness: float
+    smoothness: tuple
+    penalty: str
 
 
 def knot_grid(t0: float, t1: float, spacing: float) -> np.ndarray:
@@ -110,31 +127,32 @@ def _rho(kind, sq, delta):
     return delta**2 * jnp.log1p(sq / delta**2)
 
 
-@functools.partial(
-    jit,
-    compiler_options=LOOP_COMPILER_OPTIONS,
-    static_argnames=("m", "manifold", "robust", "steps", "smooth", "periodic", "auto_delta"),
-)
-def _run(
-    points0,
-    derivs0,
-    knots,
-    seg,
-    tau,
-    ys,
-    w,
-    lam,
-    delta,
-    rtol,
-    *,
-    m,
-    manifold,
-    robust,
-    steps,
-    smooth=True,
-    periodic=False,
-    auto_delta=False,
-):
+def _factor_splines(s: Spline) -> tuple:
+    """The splines of the factors of a spline on a product (one per channel), else ``(s,)``."""
+    man = s.manifold
+    if not isinstance(man, Product):
+        return (s,)
+    return tuple(
+        Spline(
+            s.times,
+            s.points[c],
+            tuple(d[c] for d in s.derivatives),
+            s.smoothing,
+            s.m,
+            f,
+            s.extrapolate,
+        )
+        for c, f in enumerate(man.factors)
+    )
+
+
+def _problem(points0, derivs0, knots, seg, tau, ys, w, *, m, manifold, periodic, order):
+    """The fit of the module docstring as functions of its parameters.
+
+    Returns (params0, build, residual_sq, data, penalty): ``build(params)`` the spline,
+    ``residual_sq(spline)`` (N, C) the squared residual norms per channel, ``data(spline)``
+    the weighted mean of their sums (ρ the identity) and ``penalty(spline)`` (C,) the energies
+    E_order of the channels per unit time."""
     man = manifold
     h = knots[1:] - knots[:-1]
     # Preconditioning: the derivative of order q is optimised as D_q Δ^q (Δ the mean knot
@@ -164,13 +182,12 @@ def _run(
         res = jax.vmap(man.log)(vals, ys)
         return jax.vmap(lambda p, r: _channels(man, p, r))(vals, res)  # (N, C)
 
-    def loss(params):
-        s = build(params)
-        sq = jnp.sum(residual_sq(s), axis=1)
-        data = jnp.sum(w * _rho(robust, sq, delta)) / jnp.sum(w)
-        if not smooth:  # λ = 0: no energy term (and none compiled)
-            return data
-        return data + lam * energy(s, 2) / (knots[-1] - knots[0])
+    def data(s):
+        return jnp.sum(w * jnp.sum(residual_sq(s), axis=1)) / jnp.sum(w)
+
+    def penalty(s):
+        duration = knots[-1] - knots[0]
+        return jnp.stack([energy(f, order) for f in _factor_splines(s)]) / duration
 
     p0_tangent = jax.vmap(lambda p: jax.tree.map(jnp.zeros_like, man.log(p, p)))(points0)
     params0 = (
@@ -179,10 +196,69 @@ def _run(
             jax.tree.map(lambda x, q=q: x * spacing**q, d) for q, d in enumerate(derivs0, start=1)
         ),
     )
-    if auto_delta:  # δ from the starting residuals: 1.345 × the MAD-consistent scale
+    return params0, build, residual_sq, data, penalty
+
+
+@functools.partial(
+    jit,
+    compiler_options=LOOP_COMPILER_OPTIONS,
+    static_argnames=(
+        "m",
+        "manifold",
+        "robust",
+        "steps",
+        "smooth",
+        "periodic",
+        "order",
+    ),
+)
+def _run(
+    points0,
+    derivs0,
+    knots,
+    seg,
+    tau,
+    ys,
+    w,
+    lam,
+    delta,
+    rtol,
+    *,
+    m,
+    manifold,
+    robust,
+    steps,
+    smooth=True,
+    periodic=False,
+    order=2,
+):
+    params0, build, residual_sq, _, penalty = _problem(
+        points0,
+        derivs0,
+        knots,
+        seg,
+        tau,
+        ys,
+        w,
+        m=m,
+        manifold=manifold,
+        periodic=periodic,
+        order=order,
+    )
+
+    def loss(params):
+        s = build(params)
+        sq = jnp.sum(residual_sq(s), axis=1)
+        data = jnp.sum(w * _rho(robust, sq, delta)) / jnp.sum(w)
+        if not smooth:  # λ = 0: no energy term (and none compiled)
+            return data
+        return data + jnp.sum(lam * penalty(s))
+
+    if robust is not None:  # δ <= 0: from the starting residuals, 1.345 × the MAD scale
         start = jnp.sqrt(jnp.sum(residual_sq(build(params0)), axis=1))
-        delta = jnp.maximum(1.345 * 1.4826 * jnp.median(start), jnp.finfo(start.dtype).tiny)
-    x, history = minimize(
+        auto = jnp.maximum(1.345 * 1.4826 * jnp.median(start), jnp.finfo(start.dtype).tiny)
+        delta = jnp.where(delta > 0, delta, auto)
+    x, history, grad = minimize(
         loss,
         params0,
         LBFGS(),
@@ -192,7 +268,149 @@ def _run(
         jnp.asarray(np.sqrt(np.finfo(np.float64).eps), knots.dtype),
     )
     s0, s1 = build(params0), build(x)
-    return s1, history.loss, history.converged, history.num_steps, residual_sq(s0), residual_sq(s1)
+    return (
+        s1,
+        history.loss,
+        history.converged,
+        history.num_steps,
+        residual_sq(s0),
+        residual_sq(s1),
+        delta,
+        grad,
+    )
+
+
+def _leaf_channels(man, tangent):
+    """The channel of each leaf of a tangent tree (the factor on products, else 0)."""
+    if isinstance(man, Product):
+        return [c for c, x in enumerate(tangent) for _ in jax.tree.leaves(x)]
+    return [0] * len(jax.tree.leaves(tangent))
+
+
+def _rho_slope(kind, sq, delta):
+    """dρ/d(r²): the weight of each residual in the robust loss's gradient (1 for squares)."""
+    if kind is None:
+        return jnp.ones_like(sq)
+    if kind == "huber":
+        r = jnp.sqrt(jnp.maximum(sq, 0.0))
+        return jnp.where(r <= delta, 1.0, delta / jnp.where(r <= delta, 1.0, r))
+    return 1.0 / (1.0 + sq / delta**2)
+
+
+def _rows(tree, n):
+    """A tree of (n, ...) leaves as one (n, b) array (leaves flattened, concatenated)."""
+    return jnp.concatenate([x.reshape(n, -1) for x in jax.tree.leaves(tree)], axis=1)
+
+
+@functools.partial(
+    jit,
+    compiler_options=LOOP_COMPILER_OPTIONS,
+    static_argnames=("m", "manifold", "order", "robust"),
+)
+def _gcv_model(points0, derivs0, knots, seg, tau, ys, w, delta, *, m, manifold, order, robust):
+    """The quadratic model of jaxspline/_gcv.py for the fit at the frames (points0, derivs0),
+    the parameters of a knot flattened to one row of b.
+
+    The data term is Gauss–Newton: with r_j the residual's tangent coordinates and J_j their
+    Jacobian, A = 2 Σ_j ω_j J_jᵀ J_j and g_D = 2 Σ_j ω_j J_jᵀ r_j, ω_j = w_j ρ'(‖r_j‖²)/Σw (the
+    weights of iteratively reweighted least squares; 1/Σw without a robust loss). Sample j in
+    segment i depends on the frames of knots i and i + 1 only, so J_j comes from 2b JVPs, one
+    per parameter a and knot parity. B is the Hessian of the penalty with the curvature terms
+    dropped (``flat_penalty``), from 3b Hessian-vector products with probes e_a at the knots
+    i ≡ c (mod 3) (B is block tridiagonal: row i of the product holds column a of its block
+    (i, j) for the one neighbour j ≡ c).
+
+    Returns (D₀ (C,) per channel, g_D (n, b), A and B as (diag (n, b, b), lower (n − 1, b, b)),
+    the channel of each column (b,))."""
+    man = manifold
+    params0, build, _, _, _ = _problem(
+        points0, derivs0, knots, seg, tau, ys, w, m=m, manifold=man, periodic=False, order=order
+    )
+    n = knots.shape[0]
+    leaves, treedef = jax.tree.flatten(params0)
+    sizes = [int(np.prod(x.shape[1:])) for x in leaves]
+    leaf_channel = _leaf_channels(man, params0[0]) * (1 + len(derivs0))
+    columns = np.repeat(np.asarray(leaf_channel), sizes)
+    flat0 = _rows(params0, n)
+    b = flat0.shape[1]
+
+    def unravel(flat):
+        parts = jnp.split(flat, np.cumsum(sizes)[:-1], axis=1)
+        return treedef.unflatten([p.reshape(x.shape) for p, x in zip(parts, leaves, strict=True)])
+
+    h = knots[1:] - knots[:-1]
+
+    def residuals(flat):  # (N, r): the tangent coordinates of log(s(t_j), y_j)
+        s = build(unravel(flat))
+        p0, d0, p1, d1 = s._frames(seg)
+        vals = jax.vmap(
+            lambda a, b_, c, d, hh, x: segment_point(man, s.smoothing, a, b_, c, d, hh, x)
+        )(p0, d0, p1, d1, h[seg], tau)
+        return _rows(jax.vmap(man.log)(vals, ys), seg.shape[0])
+
+    eye = jnp.eye(b, dtype=flat0.dtype)
+    parity = (jnp.arange(n) % 2)[None, None, :, None] == jnp.arange(2)[:, None, None, None]
+    probes2 = (parity * eye[None, :, None, :]).reshape(2 * b, n, b).astype(flat0.dtype)
+    r0, jv = jax.vmap(lambda v: jax.jvp(residuals, (flat0,), (v,)))(probes2)
+    r0 = r0[0]  # (N, r)
+    jv = jv.reshape(2, b, *r0.shape)  # [parity, a, j, :] = ∂r_j/∂x_{knot of that parity, a}
+    samples = jnp.arange(seg.shape[0])
+    left = jnp.swapaxes(jv[seg % 2, :, samples, :], 1, 2)  # (N, r, b): ∂r_j/∂x_{seg_j}
+    right = jnp.swapaxes(jv[(seg + 1) % 2, :, samples, :], 1, 2)  # ∂r_j/∂x_{seg_j + 1}
+    # The channel of each residual coordinate (a residual is a tangent, like a knot's δ).
+    tangent_leaves = jax.tree.leaves(params0[0])
+    res_channel = np.repeat(
+        np.asarray(_leaf_channels(man, params0[0])),
+        [int(np.prod(x.shape[1:])) for x in tangent_leaves],
+    )
+    num_channels = int(columns.max()) + 1
+    sq = jnp.stack([jnp.sum(r0[:, res_channel == c] ** 2, axis=1) for c in range(num_channels)], 1)
+    omega = w * _rho_slope(robust, jnp.sum(sq, axis=1), delta) / jnp.sum(w)
+    d0 = jnp.sum(omega[:, None] * sq, axis=0)
+    seg_sum = lambda x, ids: jax.ops.segment_sum(x, ids, num_segments=n)  # noqa: E731
+    ll = jnp.einsum("j,jra,jrc->jac", 2 * omega, left, left)
+    rr = jnp.einsum("j,jra,jrc->jac", 2 * omega, right, right)
+    a_diag = seg_sum(ll, seg) + seg_sum(rr, seg + 1)
+    a_lower = seg_sum(jnp.einsum("j,jra,jrc->jac", 2 * omega, right, left), seg)[: n - 1]
+    g_d = seg_sum(jnp.einsum("j,jra,jr->ja", 2 * omega, left, r0), seg) + seg_sum(
+        jnp.einsum("j,jra,jr->ja", 2 * omega, right, r0), seg + 1
+    )
+
+    def flat_penalty(flat):
+        """Σ_c E_c per unit time of Euclidean splines of the tangent coordinates, channel by
+        channel: manifold.inner is the sum of products of tangent coordinates on every
+        manifold, so this is P with the curvature terms dropped, a positive semi-definite
+        quadratic (P itself in R^d)."""
+        params = unravel(flat)
+        duration = knots[-1] - knots[0]
+        spacing = duration / (n - 1)
+        total = 0.0
+        for c in range(num_channels):
+            rows = [
+                jnp.concatenate(
+                    [
+                        x.reshape(n, -1)
+                        for x, xc in zip(
+                            jax.tree.leaves(part), _leaf_channels(man, part), strict=True
+                        )
+                        if xc == c
+                    ],
+                    axis=1,
+                )
+                for part in (params[0], *params[1])
+            ]
+            derivs = [d / spacing**q for q, d in enumerate(rows[1:], start=1)]
+            total = total + energy(interpolate(knots, rows[0], *derivs, m=m), order) / duration
+        return total
+
+    colour = (jnp.arange(n) % 3)[None, None, :, None] == jnp.arange(3)[:, None, None, None]
+    probes3 = (colour * eye[None, :, None, :]).reshape(3 * b, n, b).astype(flat0.dtype)
+    hp = jax.vmap(lambda v: jax.jvp(jax.grad(flat_penalty), (flat0,), (v,))[1])(probes3)
+    hp = hp.reshape(3, b, n, b)  # [c, a, i, :] = column a of block (i, j ≡ c)
+    i = jnp.arange(n)
+    b_diag = jnp.swapaxes(hp[i % 3, :, i, :], 1, 2)
+    b_lower = jnp.swapaxes(hp[i[:-1] % 3, :, i[:-1] + 1, :], 1, 2)  # blocks (i + 1, i)
+    return d0, g_d, (a_diag, a_lower), (b_diag, b_lower), jnp.asarray(columns)
 
 
 def fit(
@@ -205,7 +423,8 @@ def fit(
     k: int = 1,
     m: int | None = None,
     weights: Data | None = None,
-    smoothness: float | None = None,
+    smoothness: float | tuple | None = None,
+    penalty: str = "acceleration",
     robust: str | None = None,
     robust_scale: float | None = None,
     steps: int = 500,
@@ -225,7 +444,10 @@ def fit(
       k: derivative orders per knot (1 velocities, 2 accelerations too, ...).
       m: smoothness order (default max(2, k)).
       weights: ``(N,)`` sample weights w_j > 0 (default 1).
-      smoothness: λ (default: the module docstring).
+      smoothness: λ, one for every channel or a tuple with one per factor of a product
+        (default None: GCV, the module docstring).
+      penalty: the energy weighted by λ, the covariant ``"velocity"``, ``"acceleration"``
+        (E_2, the default), ``"jerk"`` or ``"snap"``.
       robust: None, ``"huber"`` or ``"cauchy"``.
       robust_scale: δ of the robust loss (default 1.345 × 1.4826 × the median residual norm of
         the starting spline).
@@ -235,16 +457,23 @@ def fit(
         the first's, so the fit is C^m across the wrap (for samples of a loop).
 
     Examples:
-        >>> import jax.numpy as jnp, jaxspline as js
+        >>> import jax, jax.numpy as jnp, jaxspline as js
         >>> t = jnp.linspace(0.0, 2.0, 21)
         >>> y = jnp.stack([t, t**2], axis=1)                      # samples of (t, t²)
         >>> s = js.fit(t, y, knot_spacing=0.5, k=2, smoothness=0.0)   # no energy term
         >>> bool(jnp.abs(s(t) - y).max() < 1e-9)   # a 2-frame spline holds t² exactly
         True
-        >>> s = js.fit(t, y, knot_spacing=0.5, k=2)   # the default λ smooths a little
-        >>> bool(jnp.abs(s(t) - y).max() < 1e-2)
-        True
+        >>> t = jnp.linspace(0.0, 2.0, 201)
+        >>> y = jnp.stack([t, t**2], axis=1)
+        >>> noisy = y + 0.01 * jax.random.normal(jax.random.key(0), y.shape)   # σ = 0.01
+        >>> s, info = js.fit(t, noisy, knot_spacing=0.5, k=2, info=True)   # λ by GCV
+        >>> rms = jnp.sqrt(jnp.mean((s(t) - y) ** 2))   # against the clean curve
+        >>> info.smoothness[0] > 0, bool(rms < 0.01 / 3)
+        (True, True)
     """
+    if penalty not in PENALTIES:
+        raise ValueError(f"fit: `penalty` must be one of {tuple(PENALTIES)}; got {penalty!r}")
+    order = PENALTIES[penalty]
     if robust not in ROBUST_LOSSES:
         raise ValueError(f"fit: `robust` must be one of {ROBUST_LOSSES}; got {robust!r}")
     t = np.asarray(times, np.float64).reshape(-1)
@@ -285,30 +514,68 @@ def fit(
         points0 = jax.tree.map(lambda a: a[:-1], points0)
         derivs0 = tuple(jax.tree.map(lambda a: a[:-1], d) for d in derivs0)
     w = jnp.ones(t.size, dtype) if weights is None else jnp.asarray(weights, dtype)
-    lam = DEFAULT_SMOOTHNESS if smoothness is None else float(smoothness)
-    delta = 1.0 if robust_scale is None else float(robust_scale)
-    args = (
-        points0,
-        derivs0,
-        kj,
-        jnp.asarray(seg),
-        jnp.asarray(tau, dtype),
-        ys,
-        w,
-        jnp.asarray(lam, dtype),
-    )
-    s, loss, converged, k_steps, sq0, sq1 = _run(
-        *args,
-        jnp.asarray(delta, dtype),
-        jnp.asarray(rtol, dtype),
-        m=m,
-        manifold=manifold,
-        robust=robust,
-        steps=int(steps),
-        smooth=lam != 0,
-        periodic=periodic,
-        auto_delta=robust is not None and robust_scale is None,
-    )
+    num_channels = len(manifold.factors) if isinstance(manifold, Product) else 1
+    automatic = smoothness is None
+    if automatic:
+        lam = None
+    else:
+        lam = np.broadcast_to(np.asarray(smoothness, np.float64), (num_channels,))
+        if not np.all(lam >= 0):
+            raise ValueError(f"fit: `smoothness` must be >= 0; got {smoothness!r}")
+        lam = tuple(float(x) for x in lam)
+    data = (kj, jnp.asarray(seg), jnp.asarray(tau, dtype), ys, w)
+    statics = dict(m=m, manifold=manifold, order=order)
+    # δ <= 0: _run takes 1.345 × 1.4826 × the median starting residual norm.
+    delta = jnp.asarray(0.0 if robust_scale is None else float(robust_scale), dtype)
+
+    def unrolled(points, derivs):  # a closed fit's distinct frames, the first one again
+        again = lambda tree: jax.tree.map(lambda a: jnp.concatenate([a, a[:1]]), tree)  # noqa: E731
+        return (again(points), tuple(again(d) for d in derivs)) if periodic else (points, derivs)
+
+    def run(points, derivs, lam):
+        return _run(
+            points,
+            derivs,
+            *data,
+            jnp.asarray(lam, dtype),
+            delta,
+            jnp.asarray(rtol, dtype),
+            robust=robust,
+            steps=int(steps),
+            smooth=automatic or any(x != 0 for x in lam),
+            periodic=periodic,
+            **statics,
+        )
+
+    def model(points, derivs):
+        d0, g_d, a, b, cols = _gcv_model(
+            *unrolled(points, derivs), *data, delta, robust=robust, **statics
+        )
+        return (
+            np.asarray(d0),
+            np.asarray(g_d),
+            [np.asarray(x) for x in a],
+            [np.asarray(x) for x in b],
+            np.asarray(cols),
+        )
+
+    total_steps = 0
+    if automatic:  # GCV (module docstring): fits until λ settles
+        start_model = model(points0, derivs0)
+        lam = _balance(start_model)
+        s, loss, converged, num, sq0, sq1, delta, grad = run(points0, derivs0, lam)
+        total_steps = int(num)
+        for _ in range(GCV_ROUNDS):
+            frames = _distinct_frames(s, periodic)
+            new = _gcv_choice(model(*frames), _knot_rows(grad, periodic), lam, t.size, manifold)
+            if all(abs(np.log10(x / y)) < GCV_RTOL for x, y in zip(new, lam, strict=True)):
+                break
+            lam = new
+            s, loss, converged, num, _, sq1, _, grad = run(*frames, lam)
+            total_steps += int(num)
+    else:
+        s, loss, converged, num, sq0, sq1, _, _ = run(points0, derivs0, lam)
+        total_steps = int(num)
     if not info:
         return s
     rms = lambda sq: tuple(float(x) for x in np.sqrt(np.mean(np.asarray(sq), axis=0)))  # noqa: E731
@@ -317,6 +584,64 @@ def fit(
         rms_after=rms(sq1),
         loss=np.asarray(loss),
         converged=bool(converged),
-        num_steps=int(k_steps),
+        num_steps=total_steps,
         smoothness=lam,
+        penalty=penalty,
     )
+
+
+def _distinct_frames(s: Spline, periodic: bool) -> tuple:
+    """The knot frames of a fitted spline as a start for :func:`_run` (a closed spline's
+    distinct ones)."""
+    cut = (lambda tree: jax.tree.map(lambda a: a[:-1], tree)) if periodic else (lambda x: x)
+    return cut(s.points), tuple(cut(d) for d in s.derivatives)
+
+
+def _knot_rows(grad, periodic: bool) -> np.ndarray:
+    """The gradient of :func:`_run`'s loss as (n, b) rows like :func:`_gcv_model`'s parameters.
+    A closed fit ties the last knot to the first: its row 0 is split evenly between the two
+    (an approximation; GCV of a closed fit treats it as the open one on the same knots)."""
+    leaves = jax.tree.leaves(grad)
+    rows = np.concatenate([np.asarray(x).reshape(x.shape[0], -1) for x in leaves], axis=1)
+    if periodic:
+        rows = (
+            np.concatenate([rows, rows[:1]]) * np.r_[0.5, np.ones(rows.shape[0] - 1), 0.5][:, None]
+        )
+    return rows
+
+
+def _balance(model) -> tuple:
+    """tr A / tr B per channel: the λ at which the two curvatures balance (the first fit's)."""
+    _, _, (a_diag, _), (b_diag, _), cols = model
+    out = []
+    for c in range(int(cols.max()) + 1):
+        j = np.flatnonzero(cols == c)
+        tr = lambda d, j=j: float(np.einsum("nii->", d[:, j][:, :, j]))  # noqa: E731
+        out.append(tr(a_diag) / tr(b_diag) if tr(b_diag) > 0 else 0.0)
+    return tuple(out)
+
+
+def _gcv_choice(model, grad, lam, num_samples, manifold) -> tuple:
+    """λ per channel by GCV (jaxspline/_gcv.py) of the model from :func:`_gcv_model` at a fit
+    with weights ``lam``. The penalty's gradient there is (∇F − g_D)/λ_c on channel c, with ∇F
+    ``grad`` (n, b), the fit's final gradient (≈ 0 when converged; taken in the fit's chart,
+    which differs from the model's by the fit's small steps from its start)."""
+    d0, g_d, (a_diag, a_lower), (b_diag, b_lower), cols = model
+    factors = manifold.factors if isinstance(manifold, Product) else (manifold,)
+    out = []
+    for c, (factor, lam_c) in enumerate(zip(factors, lam, strict=True)):
+        j = np.flatnonzero(cols == c)
+        sub = lambda x, j=j: x[:, j][:, :, j]  # noqa: E731
+        out.append(
+            gcv_weight(
+                float(d0[c]),
+                g_d[:, j],
+                sub(a_diag),
+                sub(a_lower),
+                (grad[:, j] - g_d[:, j]) / lam_c,
+                sub(b_diag),
+                sub(b_lower),
+                num_samples * factor.dim,
+            )
+        )
+    return tuple(out)

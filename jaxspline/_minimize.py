@@ -272,6 +272,7 @@ class _Optax(NamedTuple):
 class _Loop(NamedTuple):
     method: Any  #: the method's state
     x: Any  #: the last finite iterate
+    g: Any  #: the gradient there
     f: Any  #: the objective there
     gnorm: Any  #: its gradient norm
     k: Any  #: int32, its index (accepted steps since the start)
@@ -295,7 +296,8 @@ def _threshold(rtol, atol, f0, g0norm, x0):
 
 def minimize(loss, params0, method, steps: int, rtol, atol, ftol, report=None):
     """Minimise ``loss(params)`` from ``params0`` with ``method`` (:class:`LBFGS` or an optax
-    transformation); returns ``(params, TuneHistory)``. To be called under ``jax.jit``.
+    transformation); returns ``(params, TuneHistory, gradient)``, the gradient of the loss at
+    ``params`` (a tree like it). To be called under ``jax.jit``.
 
     Stops when ‖∇f‖ <= :func:`_threshold` (``GRADIENT_TOLERANCE``), after ``steps`` accepted
     steps (``STEP_LIMIT``), when the method fails (``NO_DECREASE``) or at a non-finite objective
@@ -315,6 +317,7 @@ def minimize(loss, params0, method, steps: int, rtol, atol, ftol, report=None):
     loop0 = _Loop(
         method=method.init(params0),
         x=params0,
+        g=jax.tree.map(jnp.zeros_like, params0),
         f=inf,
         gnorm=inf,
         k=zero,
@@ -341,6 +344,7 @@ def minimize(loss, params0, method, steps: int, rtol, atol, ftol, report=None):
         status = jnp.where(converged, 1, jnp.where(finite, 0, 3)).astype(jnp.int32)
         new = c._replace(
             x=_tree_where(keep, xt, c.x),
+            g=_tree_where(keep, gt, c.g),
             f=jnp.where(keep, ft, c.f),
             gnorm=jnp.where(keep, gnorm, c.gnorm),
             k=jnp.where(keep, k, c.k),
@@ -369,4 +373,4 @@ def minimize(loss, params0, method, steps: int, rtol, atol, ftol, report=None):
         converged=(c.status == 1) | stalled,
         status=c.status,
     )
-    return c.x, history
+    return c.x, history, c.g

@@ -248,7 +248,7 @@ def _run(params0, base, rtol, atol, ftol, token, *, objective, free_ends, optimi
 
     report = _Reporter(token, every) if every else None
     method = LBFGS() if optimizer is None else optimizer
-    x, history = minimize(loss, params0, method, steps, rtol, atol, ftol, report)
+    x, history, _ = minimize(loss, params0, method, steps, rtol, atol, ftol, report)
     if report is not None:
         report(jnp.ones((), bool), jnp.asarray(steps), history.loss[-1], history.grad_norm[-1])
     return _merge(x, params0, base, free_ends), history

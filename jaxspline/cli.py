@@ -14,11 +14,12 @@ Sub-commands::
         times or a comma-separated list), and write the times, points and (K >= 1) derivatives
         to OUT.
 
-    jaxspline fit SAMPLES --knot-spacing DT [--k K] [--smoothness L] [--robust huber|cauchy]
-                  --out OUT
-        Fit a spline with knots every DT to the (noisy) samples in SAMPLES (js.fit) and write
-        the fitted knot frames (frames formats) or the fitted poses at the sample times (TUM,
-        EuRoC, KITTI) to OUT; prints the RMS residual before and after.
+    jaxspline fit SAMPLES --knot-spacing DT [--k K] [--smoothness L[,L2]] [--penalty P]
+                  [--robust huber|cauchy] --out OUT
+        Fit a spline with knots every DT to the (noisy) samples in SAMPLES (js.fit; λ by
+        generalised cross-validation unless --smoothness) and write the fitted knot frames
+        (frames formats) or the fitted poses at the sample times (TUM, EuRoC, KITTI) to OUT;
+        prints the RMS residual before and after and the λ used.
 
     jaxspline retime FRAMES [--max-speed V[,V2]] [--max-acceleration A[,A2]] --out OUT
         Retime the spline through FRAMES to the shortest total time this search finds within
@@ -198,10 +199,16 @@ def _parser() -> argparse.ArgumentParser:
     )
     fit.add_argument(
         "--smoothness",
-        type=float,
         default=None,
         metavar="L",
-        help="weight of the acceleration energy (default: js.fit's)",
+        help="weight λ of the penalty, or one per channel as L1,L2 (default: by "
+        "generalised cross-validation, per channel)",
+    )
+    fit.add_argument(
+        "--penalty",
+        default="acceleration",
+        choices=("velocity", "acceleration", "jerk", "snap"),
+        help="the energy weighted by λ (default acceleration; jerk suits smooth motions)",
     )
     fit.add_argument(
         "--robust", default=None, choices=("huber", "cauchy"), help="a robust loss on the residuals"
@@ -469,6 +476,19 @@ def _channel_text(names, values):
     return ", ".join(parts)
 
 
+def _smoothness(text):
+    """--smoothness: None, one λ, or one per channel ("L1,L2")."""
+    if text is None:
+        return None
+    try:
+        values = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        raise _UsageError(f"--smoothness must be a number or L1,L2; got {text!r}") from None
+    if not all(v >= 0 for v in values):
+        raise _UsageError(f"--smoothness must be >= 0; got {text!r}")
+    return values[0] if len(values) == 1 else values
+
+
 def _fit(args) -> int:
     import numpy as np
 
@@ -517,7 +537,8 @@ def _fit(args) -> int:
             manifold=man,
             k=args.k,
             m=args.m,
-            smoothness=args.smoothness,
+            smoothness=_smoothness(args.smoothness),
+            penalty=args.penalty,
             robust=args.robust,
             steps=args.steps,
             info=True,
@@ -543,10 +564,12 @@ def _fit(args) -> int:
 
         plot_spline(args.plot, [("fit", spline)], frames=frames)
     names = channel_names(man) if isinstance(man, Product) else (_factor_name(man),)
+    lams = ", ".join(f"{x:.3g}" for x in info.smoothness)
+    status = "converged" if info.converged else "not converged"
     print(
         f"fit: RMS residual {_channel_text(names, info.rms_before)} -> "
-        f"{_channel_text(names, info.rms_after)} ({spline.num_knots} knots, "
-        f"{info.num_steps} steps, {'converged' if info.converged else 'not converged'}, "
+        f"{_channel_text(names, info.rms_after)} ({spline.num_knots} knots, {info.penalty} "
+        f"penalty, λ = {lams}, {info.num_steps} steps, {status}, "
         f"{time.perf_counter() - start:.1f} s); wrote {args.out}"
         + (f" and {args.plot}" if args.plot else "")
     )
