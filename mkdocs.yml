@@ -75,4 +75,5 @@ nav:
       - Spheres: notebooks/03_sphere.ipynb
       - Tuning: notebooks/04_tuning.ipynb
       - Batched trajectories: notebooks/05_batched_trajectories.ipynb
+      - Fitting and retiming: notebooks/06_fitting_and_retiming.ipynb
   - Benchmarks: benchmarks/README.md

@@ -39,7 +39,7 @@ def _images(book) -> int:
     )
 
 
-def test_the_five_notebooks_exist():
+def test_the_six_notebooks_exist():
     names = [p.name for p in NOTEBOOKS]
     assert names == [
         "01_euclidean.ipynb",
@@ -47,6 +47,7 @@ def test_the_five_notebooks_exist():
         "03_sphere.ipynb",
         "04_tuning.ipynb",
         "05_batched_trajectories.ipynb",
+        "06_fitting_and_retiming.ipynb",
     ]
 
 
