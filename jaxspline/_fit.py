@@ -313,7 +313,8 @@ def _gcv_model(points0, derivs0, knots, seg, tau, ys, w, delta, *, m, manifold, 
 
     The data term is Gauss–Newton: with r_j the residual's tangent coordinates and J_j their
     Jacobian, A = 2 Σ_j ω_j J_jᵀ J_j and g_D = 2 Σ_j ω_j J_jᵀ r_j, ω_j = w_j ρ'(‖r_j‖²)/Σw (the
-    weights of iteratively reweighted least squares; 1/Σw without a robust loss). Sample j in
+    weights of iteratively reweighted least squares; 1/Σw without a robust loss, or while δ <= 0
+    is not known yet). Sample j in
     segment i depends on the frames of knots i and i + 1 only, so J_j comes from 2b JVPs, one
     per parameter a and knot parity. B is the Hessian of the penalty with the curvature terms
     dropped (``flat_penalty``), from 3b Hessian-vector products with probes e_a at the knots
@@ -365,7 +366,9 @@ def _gcv_model(points0, derivs0, knots, seg, tau, ys, w, delta, *, m, manifold, 
     )
     num_channels = int(columns.max()) + 1
     sq = jnp.stack([jnp.sum(r0[:, res_channel == c] ** 2, axis=1) for c in range(num_channels)], 1)
-    omega = w * _rho_slope(robust, jnp.sum(sq, axis=1), delta) / jnp.sum(w)
+    # δ <= 0 (not known yet, before the first fit): the weights of the squared loss.
+    slope = jnp.where(delta > 0, _rho_slope(robust, jnp.sum(sq, axis=1), delta), 1.0)
+    omega = w * slope / jnp.sum(w)
     d0 = jnp.sum(omega[:, None] * sq, axis=0)
     seg_sum = lambda x, ids: jax.ops.segment_sum(x, ids, num_segments=n)  # noqa: E731
     ll = jnp.einsum("j,jra,jrc->jac", 2 * omega, left, left)
@@ -568,7 +571,12 @@ def fit(
         for _ in range(GCV_ROUNDS):
             frames = _distinct_frames(s, periodic)
             new = _gcv_choice(model(*frames), _knot_rows(grad, periodic), lam, t.size, manifold)
-            if all(abs(np.log10(x / y)) < GCV_RTOL for x, y in zip(new, lam, strict=True)):
+            if np.allclose(
+                np.log10(np.maximum(new, 1e-300)),
+                np.log10(np.maximum(lam, 1e-300)),
+                rtol=0,
+                atol=GCV_RTOL,
+            ):
                 break
             lam = new
             s, loss, converged, num, _, sq1, _, grad = run(*frames, lam)
@@ -638,7 +646,7 @@ def _gcv_choice(model, grad, lam, num_samples, manifold) -> tuple:
                 g_d[:, j],
                 sub(a_diag),
                 sub(a_lower),
-                (grad[:, j] - g_d[:, j]) / lam_c,
+                (grad[:, j] - g_d[:, j]) / lam_c if lam_c > 0 else np.zeros_like(g_d[:, j]),
                 sub(b_diag),
                 sub(b_lower),
                 num_samples * factor.dim,
