@@ -146,12 +146,12 @@ def _factor_splines(s: Spline) -> tuple:
     )
 
 
-def _problem(points0, derivs0, knots, seg, tau, ys, w, *, m, manifold, periodic, order):
+def _problem(points0, derivs0, knots, seg, tau, ys, *, m, manifold, periodic, order):
     """The fit of the module docstring as functions of its parameters.
 
-    Returns (params0, build, residual_sq, data, penalty): ``build(params)`` the spline,
-    ``residual_sq(spline)`` (N, C) the squared residual norms per channel, ``data(spline)``
-    the weighted mean of their sums (ρ the identity) and ``penalty(spline)`` (C,) the energies
+    Returns (params0, build, residuals, residual_sq, penalty): ``build(params)`` the spline,
+    ``residuals(spline)`` the values s(t_j) and residuals log(s(t_j), y_j), ``residual_sq``
+    (N, C) the squared residual norms per channel and ``penalty(spline)`` (C,) the energies
     E_order of the channels per unit time."""
     man = manifold
     h = knots[1:] - knots[:-1]
@@ -174,16 +174,17 @@ def _problem(points0, derivs0, knots, seg, tau, ys, w, *, m, manifold, periodic,
             pts, derivs = again(pts), tuple(again(d) for d in derivs)
         return interpolate(knots, pts, *derivs, m=m, manifold=man, periodic=periodic)
 
-    def residual_sq(s):
+    def residuals(s):
+        """(s(t_j), log(s(t_j), y_j)): each sample's segment formula at its fixed τ."""
         p0, d0, p1, d1 = s._frames(seg)
         vals = jax.vmap(
             lambda a, b, c, d, hh, x: segment_point(man, s.smoothing, a, b, c, d, hh, x)
         )(p0, d0, p1, d1, h[seg], tau)
-        res = jax.vmap(man.log)(vals, ys)
-        return jax.vmap(lambda p, r: _channels(man, p, r))(vals, res)  # (N, C)
+        return vals, jax.vmap(man.log)(vals, ys)
 
-    def data(s):
-        return jnp.sum(w * jnp.sum(residual_sq(s), axis=1)) / jnp.sum(w)
+    def residual_sq(s):
+        vals, res = residuals(s)
+        return jax.vmap(lambda p, r: _channels(man, p, r))(vals, res)  # (N, C)
 
     def penalty(s):
         duration = knots[-1] - knots[0]
@@ -196,7 +197,7 @@ def _problem(points0, derivs0, knots, seg, tau, ys, w, *, m, manifold, periodic,
             jax.tree.map(lambda x, q=q: x * spacing**q, d) for q, d in enumerate(derivs0, start=1)
         ),
     )
-    return params0, build, residual_sq, data, penalty
+    return params0, build, residuals, residual_sq, penalty
 
 
 @functools.partial(
@@ -232,14 +233,13 @@ def _run(
     periodic=False,
     order=2,
 ):
-    params0, build, residual_sq, _, penalty = _problem(
+    params0, build, _, residual_sq, penalty = _problem(
         points0,
         derivs0,
         knots,
         seg,
         tau,
         ys,
-        w,
         m=m,
         manifold=manifold,
         periodic=periodic,
@@ -324,8 +324,8 @@ def _gcv_model(points0, derivs0, knots, seg, tau, ys, w, delta, *, m, manifold, 
     Returns (D₀ (C,) per channel, g_D (n, b), A and B as (diag (n, b, b), lower (n − 1, b, b)),
     the channel of each column (b,))."""
     man = manifold
-    params0, build, _, _, _ = _problem(
-        points0, derivs0, knots, seg, tau, ys, w, m=m, manifold=man, periodic=False, order=order
+    params0, build, residuals_of, _, _ = _problem(
+        points0, derivs0, knots, seg, tau, ys, m=m, manifold=man, periodic=False, order=order
     )
     n = knots.shape[0]
     leaves, treedef = jax.tree.flatten(params0)
@@ -339,15 +339,8 @@ def _gcv_model(points0, derivs0, knots, seg, tau, ys, w, delta, *, m, manifold, 
         parts = jnp.split(flat, np.cumsum(sizes)[:-1], axis=1)
         return treedef.unflatten([p.reshape(x.shape) for p, x in zip(parts, leaves, strict=True)])
 
-    h = knots[1:] - knots[:-1]
-
     def residuals(flat):  # (N, r): the tangent coordinates of log(s(t_j), y_j)
-        s = build(unravel(flat))
-        p0, d0, p1, d1 = s._frames(seg)
-        vals = jax.vmap(
-            lambda a, b_, c, d, hh, x: segment_point(man, s.smoothing, a, b_, c, d, hh, x)
-        )(p0, d0, p1, d1, h[seg], tau)
-        return _rows(jax.vmap(man.log)(vals, ys), seg.shape[0])
+        return _rows(residuals_of(build(unravel(flat)))[1], seg.shape[0])
 
     eye = jnp.eye(b, dtype=flat0.dtype)
     parity = (jnp.arange(n) % 2)[None, None, :, None] == jnp.arange(2)[:, None, None, None]
