@@ -602,8 +602,7 @@ def _knot_rows(grad, periodic: bool) -> np.ndarray:
     """The gradient of :func:`_run`'s loss as (n, b) rows like :func:`_gcv_model`'s parameters.
     A closed fit ties the last knot to the first: its row 0 is split evenly between the two
     (an approximation; GCV of a closed fit treats it as the open one on the same knots)."""
-    leaves = jax.tree.leaves(grad)
-    rows = np.concatenate([np.asarray(x).reshape(x.shape[0], -1) for x in leaves], axis=1)
+    rows = np.asarray(_rows(grad, jax.tree.leaves(grad)[0].shape[0]))
     if periodic:
         rows = (
             np.concatenate([rows, rows[:1]]) * np.r_[0.5, np.ones(rows.shape[0] - 1), 0.5][:, None]
