@@ -14,7 +14,8 @@ memory-bandwidth roofline), ``batched`` (10^4 SE3 trajectories x 10^3 samples, s
 evaluation), ``memory`` (10^7 points in bounded memory), ``compile`` (jit compile times),
 ``derivatives`` (first call of ``tune`` and of energy gradients, time jets vs nested forward
 mode, a fresh process per cell), ``build`` (``interpolate`` plus the first evaluation against
-the knot count, 10^3..10^7, vs scipy's builds).
+the knot count, 10^3..10^7, vs scipy's builds), ``ragged`` (10^4 trajectories of 5–50 waypoints
+padded into one batch, generated and tuned in one call each).
 """
 
 TOPICS = (
@@ -28,4 +29,5 @@ TOPICS = (
     "compile",
     "derivatives",
     "build",
+    "ragged",
 )

@@ -56,6 +56,7 @@ def _locate(spline, t):
         t,
         clamp=spline.extrapolate == "clamp",
         periodic=spline.extrapolate == "periodic",
+        count=spline.count,
     )
 
 
@@ -246,7 +247,8 @@ def _grid_tau(num, dtype):
 def uniform_times(spline: Spline, num_per_segment: int, endpoint: bool = True) -> Array:
     """The times sampled by :func:`sample_uniform`: t_i + (j / M) h_i for every segment i and
     j = 0..M−1 (M = ``num_per_segment``), segment by segment, then t_{n−1} if ``endpoint``.
-    Shape ``((n − 1) M + endpoint,)``.
+    Shape ``((n − 1) M + endpoint,)``. On a padded spline (``Spline.count``) the padding
+    segments' times are t_end, and the endpoint is t_end.
 
     Examples:
         >>> import jax.numpy as jnp, jaxspline as js
@@ -259,7 +261,17 @@ def uniform_times(spline: Spline, num_per_segment: int, endpoint: bool = True) -
     h = times[1:] - times[:-1]
     tau = _grid_tau(_check_num(num_per_segment), spline.dtype)
     grid = (times[:-1, None] + tau[None, :] * h[:, None]).reshape(-1)
-    return jnp.concatenate([grid, times[-1:]]) if endpoint else grid
+    end = spline._t_end
+    real = _real_grid(spline, tau.shape[0])
+    if real is not None:
+        grid = jnp.where(real, grid, end)
+    return jnp.concatenate([grid, end[None]]) if endpoint else grid
+
+
+def _real_grid(spline, num):
+    """None, or for a padded spline the mask ``((n − 1) M,)`` of the grid's real segments."""
+    real = spline._real_segments()
+    return None if real is None else jnp.repeat(real, num)
 
 
 def _rows_columns(spline, start, rows, tau):
@@ -348,12 +360,20 @@ def sample_value(spline, num_per_segment: int, endpoint: bool = True, block: int
         grid = man.from_columns(cols)
     else:
         grid = _rows_values(spline, 0, nseg, tau)
+    real = _real_grid(spline, num)
+    if endpoint or real is not None:
+        # s(t_end): the last real segment at τ = 1 (segment c − 2 of a padded spline).
+        final = nseg - 1 if spline.count is None else spline.count - 2
+        last = _rows_values(spline, final, 1, jnp.ones((1,), spline.dtype))
+    if real is not None:  # padding segments hold s(t_end)
+        grid = jax.tree.map(
+            lambda g, x: jnp.where(real.reshape(-1, *(1,) * (g.ndim - 1)), g, x), grid, last
+        )
     if not endpoint and out is None:
         return grid
     out = _zeros(_grid_spec(spline, num, endpoint)) if out is None else out
     out = jax.tree.map(lambda o, g: jax.lax.dynamic_update_slice_in_dim(o, g, 0, 0), out, grid)
     if endpoint:
-        last = _rows_values(spline, nseg - 1, 1, jnp.ones((1,), spline.dtype))
         out = jax.tree.map(
             lambda o, x: jax.lax.dynamic_update_slice_in_dim(o, x, total - 1, 0), out, last
         )
@@ -392,7 +412,9 @@ def sample_uniform(
 
     Returns:
       ``((n − 1) M + endpoint, *point_shape)``, equal to ``spline(uniform_times(spline, M,
-      endpoint))`` up to rounding.
+      endpoint))`` up to rounding. On a padded spline (``Spline.count``) the padding
+      segments hold s(t_end), so the first (c − 1) M samples (and the endpoint) are those of
+      the unpadded spline.
 
     Examples:
         >>> import jax.numpy as jnp, jaxspline as js

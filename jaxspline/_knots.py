@@ -84,30 +84,37 @@ def segment_index(times, t):
     return jax.lax.cond(jnp.any(nxt[i] <= t), exact, lambda i: i, i)
 
 
-def locate(times, t, clamp: bool = False, periodic: bool = False):
+def locate(times, t, clamp: bool = False, periodic: bool = False, count=None):
     """Segment index, local parameter τ and segment length h of query times ``t``.
 
     The one knot location of the library (``Spline.locate``, the evaluation layer, tests and
     benchmarks call it): i = :func:`segment_index`, τ = (t − t_i)/h_i, h_i = t_{i+1} − t_i.
-    With ``clamp`` (static) the queries are first clipped to [t_0, t_{n−1}]; with ``periodic``
-    (static) those outside are wrapped into it (t_0 + (t − t_0) mod (t_{n−1} − t_0); queries
+    With ``clamp`` (static) the queries are first clipped to [t_0, t_end]; with ``periodic``
+    (static) those outside are wrapped into it (t_0 + (t − t_0) mod (t_end − t_0); queries
     inside are used as they are, bit for bit). A query exactly at an interior knot t_i belongs
-    to segment i (τ = 0); t = t_{n−1} to the last (τ = 1).
+    to segment i (τ = 0); t = t_end to the last (τ = 1).
 
     Args:
       times: knot times ``(n,)``.
       t: query times, any shape, in the dtype of ``times``.
+      count: the number c of real knots of a padded spline (an integer scalar, may be
+        traced; ``js.stack(..., pad_to=...)``), or None: all n. The knots after t_{c−1} are
+        padding: t_end = t_{c−1} and the index is clipped to c − 2, so every query gets the
+        segment, τ and h it has in the spline of the first c knots.
 
     Returns:
       ``(idx, tau, h)``, each of the shape of ``t``.
     """
+    end = times[-1] if count is None else times[count - 1]
     if clamp:
-        t = jnp.clip(t, times[0], times[-1])
+        t = jnp.clip(t, times[0], end)
     if periodic:
-        inside = (t >= times[0]) & (t <= times[-1])
-        wrapped = times[0] + jnp.mod(t - times[0], times[-1] - times[0])
+        inside = (t >= times[0]) & (t <= end)
+        wrapped = times[0] + jnp.mod(t - times[0], end - times[0])
         t = jnp.where(inside, t, wrapped)
     idx = segment_index(times, t)
+    if count is not None:
+        idx = jnp.minimum(idx, count - 2)
     t0 = times[idx]
     h = times[idx + 1] - t0
     return idx, (t - t0) / h, h

@@ -34,6 +34,9 @@ Conventions
   its acceleration energy depends on where the origin is (tests/test_energy_reference.py).
 * Objectives are evaluated on the (segment, τ) grid: fixed nodes per segment, each from its
   segment's two frames (no knot search).
+* On a padded spline (``Spline.count``, :func:`jaxspline.stack` with ``pad_to``) the padding
+  segments are computed and masked out (``jnp.where``, so they add exactly 0 to values and
+  gradients): every objective is that of the spline of the real knots, on [t_0, t_end].
 
 Cost. In R^d the exact energies are a few small matrix products. On curved manifolds the
 derivatives at every node are one Taylor-mode time jet of the segment formulas
@@ -96,20 +99,29 @@ def _gauss_legendre(nodes: int, dtype):
     return jnp.asarray((x + 1.0) / 2.0, dtype=dtype), jnp.asarray(w / 2.0, dtype=dtype)
 
 
+def _real(spline, per_segment):
+    """``per_segment`` (leading axis n − 1) with a padded spline's padding segments set to 0."""
+    real = spline._real_segments()
+    if real is None:
+        return per_segment
+    return jnp.where(real.reshape(-1, *(1,) * (per_segment.ndim - 1)), per_segment, 0.0)
+
+
 def _quadrature(spline, order, transform, nodes):
     """Σ_i h_i Σ_k w_k F(‖D^j s‖²(t_i + h_i τ_k)) with F = ``transform``, j = ``order``."""
     nodes = _check_int("nodes", nodes, 1)
     tau, w = _gauss_legendre(nodes, spline.dtype)
     h = spline.times[1:] - spline.times[:-1]
     values = transform(_sq_norm_at(spline, tau, order))
-    return jnp.sum(h * jnp.sum(values * w[None, :], axis=1))
+    return jnp.sum(_real(spline, h * jnp.sum(values * w[None, :], axis=1)))
 
 
 def _uniform_sq_norm(spline, order, samples):
-    """‖D^j s‖² on a uniform τ grid per segment (both endpoints included), flattened."""
+    """‖D^j s‖² on a uniform τ grid per segment (both endpoints included), flattened
+    (0 on a padded spline's padding segments: no peak there)."""
     samples = _check_int("samples", samples, 2)
     tau = jnp.linspace(0.0, 1.0, samples, dtype=spline.dtype)
-    return _sq_norm_at(spline, tau, order).reshape(-1)
+    return _real(spline, _sq_norm_at(spline, tau, order)).reshape(-1)
 
 
 def _sq_norm_at(spline, tau, order):
@@ -238,7 +250,7 @@ def _exact_euclidean_energy(spline, order):
     ab = np.add.outer(np.arange(k), np.arange(k))
     gram = np.where(ab % 2 == 0, 1.0 / (ab + 1.0), 0.0)  # ½ ∫_{−1}^{1} u^{a+b} du
     per_segment = jnp.einsum("nad,ab,nbd->n", b, jnp.asarray(gram, dtype=c.dtype), b)
-    return jnp.sum(per_segment * h ** (1 - 2 * order))
+    return jnp.sum(_real(spline, per_segment * h ** (1 - 2 * order)))
 
 
 def arc_length(spline: Spline, *, nodes: int = DEFAULT_NODES) -> Array:
@@ -258,7 +270,8 @@ def arc_length(spline: Spline, *, nodes: int = DEFAULT_NODES) -> Array:
 
 
 def total_time(spline: Spline) -> Array:
-    """t_{n−1} − t_0 (a scalar; differentiable in the knot times).
+    """t_end − t_0 (a scalar; differentiable in the knot times; t_end = t_{n−1}, or the last
+    real knot of a padded spline).
 
     Examples:
         >>> import jax.numpy as jnp, jaxspline as js
@@ -267,7 +280,7 @@ def total_time(spline: Spline) -> Array:
         >>> float(js.total_time(line))
         2.0
     """
-    return spline.times[-1] - spline.times[0]
+    return spline._t_end - spline.times[0]
 
 
 def peak_speed(spline: Spline, *, samples: int = DEFAULT_SAMPLES, p: float | None = None) -> Array:

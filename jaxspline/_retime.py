@@ -235,6 +235,7 @@ def retime(
     channels = channel_names(spline.manifold)
     vmax = _limits(max_speed, channels, "max_speed")
     amax = _limits(max_acceleration, channels, "max_acceleration")
+    spline = spline.unpad()  # a padded spline is retimed as the spline of its real knots
     if spline.num_knots < 2:
         raise ValueError("retime: the spline needs at least 2 knots")
     r, _, _ = _ratios(spline, samples, vmax, amax)

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Callable, Iterable, Sequence
-from typing import TYPE_CHECKING
 
 import jax
 import jax.numpy as jnp
@@ -37,19 +36,36 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from ._compile import jit
+from ._spline import Spline, _is_concrete, pad_frames
 from ._typing import Data, Tree
-
-if TYPE_CHECKING:
-    from ._spline import Spline
 
 __all__ = ["shard_batch", "shard_evaluate", "batch_mesh", "stack"]
 
 _AXIS = "batch"
 
 
-def stack(splines: Iterable[Spline]) -> Spline:
-    """A batch of splines (one pytree with a leading batch axis) from a list of splines with
-    the same manifold, m, number of knots and shapes.
+def stack(splines: Iterable[Spline], pad_to: int | None = None) -> Spline:
+    """A batch of splines: one :class:`~jaxspline.Spline` whose array leaves carry a leading
+    batch axis, for ``jax.vmap`` (evaluation, objectives, :func:`~jaxspline.tune`) and
+    :func:`shard_batch`.
+
+    The splines share the manifold, m, k, the extrapolation policy and the smoothing
+    function's shapes. With the same number of knots and ``pad_to=None`` the leaves are
+    stacked as they are. Otherwise (a *ragged* batch) every spline is padded to ``pad_to``
+    knots (default: the largest knot count): after its last real knot t_end come copies of its
+    last frame at t_end + h, t_end + 2h, ... (h its last segment's length), and ``count``
+    records its real knot count (``Spline.count``). The padding changes nothing: evaluation,
+    the extrapolation policy (applied at the real t_end), derivatives, the objectives and
+    ``tune`` of a padded spline are those of the spline of its real knots (to rounding;
+    tests/test_ragged.py), and every batch of the same ``pad_to`` and shapes runs one compiled
+    program. Batch element i is ``jax.tree.map(lambda x: x[i], batch)``;
+    ``Spline.unpad`` drops its padding.
+
+    Args:
+      splines: the splines (padded ones are first cut back to their real knots).
+      pad_to: the knot count of the padded batch (an int >= every spline's real knot count),
+        or None. Give it to pad even a batch of equal counts, so that batches of different
+        compositions share one compilation.
 
     Examples:
         >>> import jax, jax.numpy as jnp, jaxspline as js
@@ -58,11 +74,55 @@ def stack(splines: Iterable[Spline]) -> Spline:
         >>> batch = js.stack([line, line])
         >>> batch.times.shape, jax.vmap(lambda s: s(jnp.array([1.0])))(batch).shape
         ((2, 2), (2, 1, 2))
+        >>> bend = js.interpolate([0.0, 1.0, 2.0], [[0.0, 0.0], [1.0, 1.0], [2.0, 0.0]],
+        ...                       [[1.0, 0.0]] * 3, m=2)
+        >>> ragged = js.stack([line, bend])            # line padded to 3 knots
+        >>> ragged.count.tolist(), jax.vmap(js.total_time)(ragged).tolist()
+        ([2, 3], [2.0, 2.0])
     """
     splines = list(splines)
     if not splines:
         raise ValueError("stack: need at least one spline")
-    return jax.tree.map(lambda *x: jnp.stack(x), *splines)
+    first = splines[0]
+    for s in splines:
+        if not isinstance(s, Spline):
+            raise ValueError(f"stack: every element must be a jaxspline Spline; got {type(s)!r}")
+        if s.times.ndim != 1:
+            raise ValueError(
+                f"stack: every element must be one spline (times of shape (n,)); got a batch "
+                f"with times of shape {s.times.shape}"
+            )
+        if (s.manifold, s.m, s.k, s.extrapolate) != (
+            first.manifold,
+            first.m,
+            first.k,
+            first.extrapolate,
+        ):
+            raise ValueError(
+                "stack: the splines must share manifold, m, k and extrapolate; got "
+                f"{first!r} and {s!r}"
+            )
+    if pad_to is not None and (
+        isinstance(pad_to, bool) or not isinstance(pad_to, (int, np.integer))
+    ):
+        raise ValueError(f"stack: `pad_to` must be None or an integer; got {pad_to!r}")
+    if pad_to is None and all(s.count is None and s.num_knots == first.num_knots for s in splines):
+        return jax.tree.map(_stack_leaves, *splines)
+    splines = [s.unpad() for s in splines]
+    counts = [s.num_knots for s in splines]
+    n = max(counts) if pad_to is None else int(pad_to)
+    if n < max(counts):
+        raise ValueError(f"stack: `pad_to`={pad_to} is below the largest knot count, {max(counts)}")
+    batch = jax.tree.map(_stack_leaves, *[pad_frames(s, n) for s in splines])
+    return batch.replace(count=jnp.asarray(counts, jnp.int32))
+
+
+def _stack_leaves(*leaves):
+    """One leaf of the batch: stacked in numpy when concrete (one transfer for the whole
+    batch, not one per spline), else ``jnp.stack``."""
+    if _is_concrete(leaves):
+        return jnp.asarray(np.stack([np.asarray(x) for x in leaves]))
+    return jnp.stack(leaves)
 
 
 def batch_mesh(devices: Sequence[jax.Device] | None = None) -> Mesh:

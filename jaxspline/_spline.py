@@ -58,6 +58,12 @@ class Spline:
       m: smoothness order (static).
       manifold: the manifold (static).
       extrapolate: ``"extend"``, ``"clamp"`` or ``"periodic"`` (static).
+      count: ``None``, or for a padded spline (:func:`~jaxspline.stack` with ``pad_to``) the
+        number c of real knots, an int32 array (one per spline in a batch). The frames after
+        knot c − 1 are padding: evaluation, extrapolation, the objectives and ``tune`` see the
+        spline of the first c knots, on [t_0, t_end] with t_end = t_{c−1}
+        (:meth:`unpad` drops them). An integer leaf: ``jax.grad`` with respect to a whole
+        padded spline needs ``allow_int=True`` (or differentiate a function of its fields).
 
     Build one with :func:`interpolate`. All arrays are pytree leaves; ``m``, the manifold and
     the policy are static, so ``jax.jit``, ``jax.vmap`` and ``jax.grad`` apply directly.
@@ -72,7 +78,17 @@ class Spline:
         [1.0, 0.0]
     """
 
-    def __init__(self, times, points, derivatives, smoothing, m, manifold, extrapolate="extend"):
+    def __init__(
+        self,
+        times,
+        points,
+        derivatives,
+        smoothing,
+        m,
+        manifold,
+        extrapolate="extend",
+        count=None,
+    ):
         self.times = times
         self.points = points
         self.derivatives = tuple(derivatives)
@@ -80,17 +96,19 @@ class Spline:
         self.m = m
         self.manifold = manifold
         self.extrapolate = extrapolate
+        self.count = count
 
     # --- pytree ------------------------------------------------------------------------
     def tree_flatten(self):
-        children = (self.times, self.points, self.derivatives, self.smoothing)
+        # count=None is an empty subtree: an unpadded spline has the leaves it always had.
+        children = (self.times, self.points, self.derivatives, self.smoothing, self.count)
         return children, (self.m, self.manifold, self.extrapolate)
 
     @classmethod
     def tree_unflatten(cls, aux, children):
-        times, points, derivatives, smoothing = children
+        times, points, derivatives, smoothing, count = children
         m, manifold, extrapolate = aux
-        return cls(times, points, derivatives, smoothing, m, manifold, extrapolate)
+        return cls(times, points, derivatives, smoothing, m, manifold, extrapolate, count)
 
     def replace(self, **changes) -> Spline:
         """A copy with some fields replaced (no validation; see :func:`validate`)."""
@@ -102,6 +120,7 @@ class Spline:
             m=self.m,
             manifold=self.manifold,
             extrapolate=self.extrapolate,
+            count=self.count,
         )
         if "velocities" in changes:
             fields["derivatives"] = (changes.pop("velocities"), *self.derivatives[1:])
@@ -121,7 +140,50 @@ class Spline:
 
     @property
     def num_knots(self) -> int:
+        """Length of the knot arrays (static; for a padded spline the padding included, see
+        ``count``)."""
         return self.times.shape[-1]
+
+    @property
+    def _t_end(self):
+        """t_end: the last real knot time, t_{n−1} or t_{c−1} of a padded spline."""
+        return self.times[-1] if self.count is None else self.times[self.count - 1]
+
+    def _real_segments(self):
+        """None, or for a padded spline the mask ``(n − 1,)`` of its real segments (i < c − 1)."""
+        if self.count is None:
+            return None
+        return jnp.arange(self.num_knots - 1) < self.count - 1
+
+    def unpad(self) -> Spline:
+        """The spline of the real knots alone (``count`` concrete; itself if unpadded).
+
+        Examples:
+            >>> import jax, jax.numpy as jnp, jaxspline as js
+            >>> a = js.interpolate(jnp.array([0.0, 1.0]), jnp.zeros((2, 1)), m=1)
+            >>> b = js.interpolate(jnp.array([0.0, 1.0, 2.0]), jnp.zeros((3, 1)), m=1)
+            >>> batch = js.stack([a, b], pad_to=4)
+            >>> first = jax.tree.map(lambda x: x[0], batch)
+            >>> first.times.tolist(), first.unpad().times.tolist()
+            ([0.0, 1.0, 2.0, 3.0], [0.0, 1.0])
+        """
+        if self.count is None:
+            return self
+        if not _is_concrete(self.count) or np.ndim(self.count) != 0:
+            raise ValueError(
+                "unpad: needs one spline with a concrete `count` (index a batch first, outside jit)"
+            )
+        c = int(self.count)
+        cut = lambda x: x[:c]  # noqa: E731
+        return Spline(
+            cut(self.times),
+            jax.tree.map(cut, self.points),
+            tuple(jax.tree.map(cut, d) for d in self.derivatives),
+            self.smoothing,
+            self.m,
+            self.manifold,
+            self.extrapolate,
+        )
 
     @property
     def dtype(self):
@@ -130,7 +192,9 @@ class Spline:
     def __repr__(self):
         return (
             f"Spline(manifold={self.manifold!r}, m={self.m}, k={self.k}, "
-            f"knots={self.times.shape}, extrapolate={self.extrapolate!r})"
+            f"knots={self.times.shape}, extrapolate={self.extrapolate!r}"
+            + ("" if self.count is None else ", padded")
+            + ")"
         )
 
     # --- knot lookup -------------------------------------------------------------------
@@ -146,6 +210,7 @@ class Spline:
             jnp.asarray(t, dtype=self.dtype),
             self.extrapolate == "clamp",
             self.extrapolate == "periodic",
+            self.count,
         )
 
     @property
@@ -290,7 +355,7 @@ class Spline:
         how = arithmetic(man, tf.size)
         jets = jax.vmap(lambda *a: segment_jet(man, phi, *a, order, how))(p0, d0, p1, d1, h, tau)
         if self.extrapolate == "clamp":
-            inside = (tf >= self.times[0]) & (tf <= self.times[-1])
+            inside = (tf >= self.times[0]) & (tf <= self._t_end)
 
             def zero(x):
                 return jnp.where(inside.reshape(-1, *(1,) * (x.ndim - 1)), x, 0.0)
@@ -326,7 +391,7 @@ class Spline:
         p0, d0, p1, d1 = self._frames(idx)
         out = _taylor.leibniz_derivative(self.smoothing, (p0, *d0), (p1, *d1), h, tau, order)
         if self.extrapolate == "clamp":
-            inside = (tf >= self.times[0]) & (tf <= self.times[-1])
+            inside = (tf >= self.times[0]) & (tf <= self._t_end)
             out = jnp.where(inside[:, None], out, 0.0)
         return out.reshape(*shape, out.shape[-1])
 
@@ -356,7 +421,8 @@ class Spline:
         """Monomial coefficients of every segment polynomial (R^d only; Remark 3.2).
 
         Returns ``(n − 1, deg + 1, d)`` in increasing powers of ``t − t_i`` (or of τ with
-        ``real_time=False``); deg = 2m + k + 1 for φ_m.
+        ``real_time=False``); deg = 2m + k + 1 for φ_m. A padded spline's padding segments are
+        included (see ``count``).
         """
         if not isinstance(self.manifold, Euclidean):
             raise ValueError("segment_coefficients: only defined on Euclidean splines")
@@ -377,6 +443,8 @@ class Spline:
             from scipy.interpolate import PPoly
         except ImportError as err:  # pragma: no cover
             raise ImportError("to_ppoly needs scipy: pip install 'jaxspline[test]'") from err
+        if self.count is not None:
+            return self.unpad().to_ppoly()
         c = np.asarray(self.segment_coefficients(real_time=True))  # (n-1, deg+1, d)
         c = np.moveaxis(c[:, ::-1, :], 1, 0)  # PPoly: (deg+1, n-1, d), highest power first
         mode = "periodic" if self.extrapolate == "periodic" else True
@@ -428,10 +496,15 @@ def as_arrays(name, data, manifold=None):
         if isinstance(data, tuple | list) and len(data) == len(manifold.factors):
             return tuple(as_arrays(name, x, f) for x, f in zip(data, manifold.factors, strict=True))
         return data  # _check_shape names the expected parts
-    if isinstance(data, jax.Array):
+    if isinstance(data, jax.Array | jax.core.Tracer):
         return data
     try:
-        return jnp.asarray(data)
+        # numpy first, then one transfer: jnp.asarray of a numpy array compiles a conversion
+        # program per shape (about 10 ms each; 10^4 splines of 46 knot counts paid 46 of them).
+        host = np.asarray(data)
+        if host.dtype == object:
+            raise TypeError(f"not a numeric array: {data!r:.80}")
+        return jax.device_put(host.astype(jax.dtypes.canonicalize_dtype(host.dtype), copy=False))
     except (TypeError, ValueError) as err:
         raise ValueError(
             f"`{name}` must be an array (or an array-like such as a list of "
@@ -619,7 +692,14 @@ def _round_onto(manifold, points, derivatives):
     projected onto it (``manifold.project_point``) and their velocities projected onto the new
     tangent spaces (spheres); points on it (within the check tolerance) and their frames are
     unchanged, bit for bit."""
-    err = np.asarray(jax.vmap(manifold.point_error)(points))
+    n = jax.tree.leaves(points)[0].shape[0]
+    extra = _size_class(n) - n  # padded as in _check_values_eagerly: one compile per class
+
+    def hold(x):
+        return np.pad(np.asarray(x), [(0, extra)] + [(0, 0)] * (x.ndim - 1), "edge")
+
+    err = np.asarray(_point_errors(manifold, jax.tree.map(hold, points) if extra else points))
+    err = err[:n]
     atol = default_atol(points)
     fix = (err > atol) & (err <= max(ROUNDED_TOL, atol))
     if not fix.any():
@@ -637,6 +717,47 @@ def _round_onto(manifold, points, derivatives):
         tangent = jax.vmap(lambda p, x: manifold.project(p, manifold.to_ambient(p, x)))(points, v)
         derivatives = (select(tangent, v), *derivatives[1:])
     return points, derivatives
+
+
+def pad_frames(spline: Spline, n: int) -> Spline:
+    """``spline`` (unpadded, c knots) padded to n knots with copies of its last frame at
+    t_end + h, t_end + 2h, ... (h = t_{c−1} − t_{c−2}); in numpy when concrete. The one padding
+    rule: ``js.stack`` pads ragged batches with it (and sets ``count``), and the eager value
+    checks pad to a power of two with it, so that they compile once per size class."""
+    extra = n - spline.num_knots
+    if extra <= 0:
+        return spline
+    xp = np if _is_concrete(spline) else jnp
+    t = xp.asarray(spline.times)
+    steps = xp.arange(1, extra + 1, dtype=t.dtype)
+    times = xp.concatenate([t, t[-1] + (t[-1] - t[-2]) * steps])
+
+    def hold(x):
+        x = xp.asarray(x)
+        return xp.concatenate([x, xp.repeat(x[-1:], extra, axis=0)])
+
+    return spline.replace(
+        times=times,
+        points=jax.tree.map(hold, spline.points),
+        derivatives=tuple(jax.tree.map(hold, d) for d in spline.derivatives),
+    )
+
+
+#: Up to this many knots the eager checks pad the frames to the next power of two.
+SIZE_CLASS_MAX = 1 << 16
+
+
+def _size_class(n: int) -> int:
+    """The knot count the eager checks compile for: the next power of two (at least 8) up to
+    :data:`SIZE_CLASS_MAX`, so that splines of many small sizes share a few compilations; n
+    itself beyond (a copy of the frames would cost more than the compile it saves)."""
+    n = int(n)
+    return max(8, 1 << (n - 1).bit_length()) if n <= SIZE_CLASS_MAX else n
+
+
+@functools.partial(jit, static_argnums=0)
+def _point_errors(manifold, points):
+    return jax.vmap(manifold.point_error)(points)
 
 
 def _derivative_name(j):
@@ -721,7 +842,11 @@ def _value_flags(spline):
 
 
 def _check_values_eagerly(spline):
-    for (ok, i), msg in zip(_value_flags(spline), _value_messages(spline), strict=True):
+    # Padded to a size class (the padding repeats the last frame, so it passes every check
+    # the last frame passes, and the first failing knot is the same): one compile per class.
+    padded = pad_frames(spline, _size_class(spline.num_knots))
+    flags = jax.device_get(_value_flags(padded))  # one transfer for all the flags
+    for (ok, i), msg in zip(flags, _value_messages(spline), strict=True):
         if not bool(ok):
             raise ValueError(msg.format(i=int(i)))
 

@@ -108,10 +108,42 @@ def _prepare(spline: Spline, free, free_ends: bool, smoothing_degree: int):
                 f"got k = {spline.k}"
             )
         d = spline.derivatives[j - 1]
-        params[name] = d if free_ends else jax.tree.map(lambda x: x[1:-1], d)
+        free_knots = _free_knots(spline, free_ends)
+        if not free_ends:
+            d = jax.tree.map(lambda x: x[1:-1], d)
+            free_knots = None if free_knots is None else free_knots[1:-1]
+        params[name] = _zero_unless(free_knots, d)
     if "times" in free:
-        params["times"] = jnp.log(spline.times[1:] - spline.times[:-1])
+        params["times"] = _zero_unless(
+            spline._real_segments(), jnp.log(spline.times[1:] - spline.times[:-1])
+        )
     return params, spline
+
+
+def _select_rows(mask, new, old):
+    """The rows of ``new`` where ``mask`` (leading axis) is True, of ``old`` elsewhere."""
+    return jax.tree.map(
+        lambda a, b: jnp.where(mask.reshape(-1, *(1,) * (a.ndim - 1)), a, b), new, old
+    )
+
+
+def _zero_unless(mask, tree):
+    """``tree`` with the rows where ``mask`` is False set to 0 (``mask`` None: unchanged)."""
+    if mask is None:
+        return tree
+    return _select_rows(mask, tree, jax.tree.map(jnp.zeros_like, tree))
+
+
+def _free_knots(spline: Spline, free_ends: bool):
+    """None, or for a padded spline (``Spline.count`` = c) the mask ``(n,)`` of the knots whose
+    free derivatives move: 0..c−1 with ``free_ends``, else 1..c−2. Parameter rows of the other
+    knots start at 0, get no gradient and are replaced by the base spline's data, so a padded
+    spline tunes as the spline of its real knots (the same parameters, plus zeros)."""
+    if spline.count is None:
+        return None
+    knot = jnp.arange(spline.num_knots)
+    c = spline.count
+    return knot < c if free_ends else (knot > 0) & (knot < c - 1)
 
 
 def _merge(params, params0, base: Spline, free_ends: bool) -> Spline:
@@ -145,18 +177,27 @@ def _merge(params, params0, base: Spline, free_ends: bool) -> Spline:
             u = jax.tree.map(
                 lambda v, w: jnp.concatenate([v[:1], w, v[-1:]], axis=0), derivatives[j - 1], u
             )
+        if base.count is not None:  # padded: the rows that are not free keep the base's data
+            u = _select_rows(_free_knots(base, free_ends), u, derivatives[j - 1])
         derivatives[j - 1] = u
     if any(_derivative_order(name) for name in params):
         changes["derivatives"] = tuple(derivatives)
     if "times" in params:
         t = base.times
+        real = base._real_segments()
 
         def times_of(u):
-            h = jax.nn.softmax(u) * (t[-1] - t[0])
+            if real is not None:  # padded: the softmax over the real gaps alone
+                u = jnp.where(real, u, -jnp.inf)
+            h = jax.nn.softmax(u) * (base._t_end - t[0])
             return t[0] + jnp.concatenate([jnp.zeros((1,), t.dtype), jnp.cumsum(h)])
 
         times = t + (times_of(params["times"]) - times_of(params0["times"]))
-        changes["times"] = times.at[0].set(t[0]).at[-1].set(t[-1])
+        if real is None:
+            changes["times"] = times.at[0].set(t[0]).at[-1].set(t[-1])
+        else:  # t_0, t_end and the padding knots stay where they are
+            knot = jnp.arange(base.num_knots)
+            changes["times"] = jnp.where((knot > 0) & (knot < base.count - 1), times, t)
     return base.replace(**changes)
 
 

@@ -18,6 +18,7 @@ TOPICS = {
     "jit compile time",
     "first call: tune and gradients",
     "build + first evaluation",
+    "ragged batches",
 }
 
 
