@@ -5,9 +5,10 @@ then generated (``js.sample_uniform``, 20 samples per segment, as one ``jax.vmap
 each in one call, first call (compile included) and second call.
 
 Baselines, side by side: the same work as a Python loop over the unpadded splines (each knot
-count compiles its own program: 46 of them). Generation loops over all the trajectories; the
-tuning loop runs on the first ``LOOP`` trajectories (they cover most knot counts, so most of
-its compiles) and its time is scaled to the whole batch (stated in the row). A few tuned
+count compiles its own program: 46 of them). Generation loops over all the trajectories. The
+tuning loop runs twice over the first 500 trajectories (they cover every knot count, so all
+its compiles): the whole loop is estimated as the first pass (compiles and runs) plus the
+second pass's time per trajectory for the remaining ones (stated in the row). A few tuned
 trajectories are checked against their own unpadded tune (relative 1e-8 in the final
 objective).
 """
@@ -97,13 +98,20 @@ def run(cfg: Config) -> list[Row]:
 
     tune = jax.jit(jax.vmap(_tune))
     first = _timed(tune, batch)
-    losses = tune(batch)
     t0 = time.perf_counter()
     losses = block(tune(batch))
     second = time.perf_counter() - t0
+    # The loop: a first pass over `loop` trajectories (compiles for their knot counts, then
+    # runs) and a second pass (runs only); the whole loop is estimated as the first pass plus
+    # the second pass's time per trajectory for the other count − loop trajectories.
     t0 = time.perf_counter()
     own = [float(block(_tune(s))) for s in splines[:loop]]
-    looped = (time.perf_counter() - t0) * count / loop
+    compiled = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    for s in splines[:loop]:
+        block(_tune(s))
+    per_run = (time.perf_counter() - t0) / loop
+    looped = compiled + per_run * (count - loop)
     diff = max(abs(float(losses[i]) - own[i]) / abs(own[i]) for i in range(min(loop, 20)))
     assert diff <= 1e-8, diff
     rows.append(
@@ -113,9 +121,16 @@ def run(cfg: Config) -> list[Row]:
             n=count,
             ours=first,
             base=looped,
-            baseline=f"loop of js.tune, {loop} trajectories scaled to {count}",
-            note=f"second call {second:.3g} s; max rel. diff to the unpadded tunes {diff:.1g}",
-            extra={"second_s": second, "max_rel_diff": diff},
+            baseline=f"loop of js.tune (estimated from {loop})",
+            note=f"second call {second:.3g} s; loop: {compiled:.3g} s for the first {loop} "
+            f"(compiles included), then {per_run * 1e3:.3g} ms each; max rel. diff to the "
+            f"unpadded tunes {diff:.1g}",
+            extra={
+                "second_s": second,
+                "loop_first_pass_s": compiled,
+                "loop_per_run_s": per_run,
+                "max_rel_diff": diff,
+            },
         )
     )
     return rows

@@ -298,9 +298,13 @@ def test_ragged_tune_in_one_vmap_equals_each_tune(name, free_ends):
 
 def test_padded_uniform_grid_and_host_tools():
     """``sample_uniform``/``uniform_times`` hold s(t_end) on the padding segments; ``retime``
-    and ``to_ppoly`` use the real knots."""
+    and ``to_ppoly`` use the real knots; ``shard_evaluate`` takes a ragged batch."""
     splines = _splines("R3", seed=7)
     batch = js.stack(splines, pad_to=PAD)
+    t = jnp.linspace(-0.5, 6.0, 17)
+    np.testing.assert_array_equal(
+        np.asarray(js.shard_evaluate(batch, t)), np.asarray(jax.vmap(lambda s: s(t))(batch))
+    )
     for i, s in enumerate(splines):
         e = _element(batch, i)
         c, num = COUNTS[i], 3
