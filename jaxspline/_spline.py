@@ -496,12 +496,15 @@ def as_arrays(name, data, manifold=None):
         if isinstance(data, tuple | list) and len(data) == len(manifold.factors):
             return tuple(as_arrays(name, x, f) for x, f in zip(data, manifold.factors, strict=True))
         return data  # _check_shape names the expected parts
-    if isinstance(data, jax.Array | jax.core.Tracer):
+    if isinstance(data, jax.Array):
         return data
     try:
         # numpy first, then one transfer: jnp.asarray of a numpy array compiles a conversion
         # program per shape (about 10 ms each; 10^4 splines of 46 knot counts paid 46 of them).
-        host = np.asarray(data)
+        try:
+            host = np.asarray(data)
+        except (jax.errors.TracerArrayConversionError, jax.errors.ConcretizationTypeError):
+            return jnp.asarray(data)  # a list of traced arrays (under jit)
         if host.dtype == object:
             raise TypeError(f"not a numeric array: {data!r:.80}")
         return jax.device_put(host.astype(jax.dtypes.canonicalize_dtype(host.dtype), copy=False))

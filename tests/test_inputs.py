@@ -46,6 +46,18 @@ def test_lists_in_r_d_equal_arrays_bitwise():
     _same(s(1), want(jnp.asarray(1.0)))
 
 
+def test_lists_of_traced_arrays_under_jit():
+    """Under jit a list of traced rows is an array-like too (stacked by jnp, not numpy)."""
+
+    @jax.jit
+    def value(p0, p1, p2):
+        return js.interpolate(TIMES, [p0, p1, p2], VELOCITIES, m=2)(jnp.asarray(QUERIES))
+
+    want = js.interpolate(TIMES, POINTS, VELOCITIES, m=2)(jnp.asarray(QUERIES))
+    rows = [jnp.asarray(p, float) for p in POINTS]
+    np.testing.assert_array_equal(np.asarray(value(*rows)), np.asarray(want))
+
+
 def test_dtype_rule():
     f32 = np.float32
     s = js.interpolate(np.arange(3, dtype=f32), np.array(POINTS, f32), m=2)
