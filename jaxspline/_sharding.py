@@ -87,11 +87,6 @@ def stack(splines: Iterable[Spline], pad_to: int | None = None) -> Spline:
     for s in splines:
         if not isinstance(s, Spline):
             raise ValueError(f"stack: every element must be a jaxspline Spline; got {type(s)!r}")
-        if s.times.ndim != 1:
-            raise ValueError(
-                f"stack: every element must be one spline (times of shape (n,)); got a batch "
-                f"with times of shape {s.times.shape}"
-            )
         if (s.manifold, s.m, s.k, s.extrapolate) != (
             first.manifold,
             first.m,
@@ -108,6 +103,12 @@ def stack(splines: Iterable[Spline], pad_to: int | None = None) -> Spline:
         raise ValueError(f"stack: `pad_to` must be None or an integer; got {pad_to!r}")
     if pad_to is None and all(s.count is None and s.num_knots == first.num_knots for s in splines):
         return jax.tree.map(_stack_leaves, *splines)
+    for s in splines:
+        if s.times.ndim != 1:
+            raise ValueError(
+                "stack: padding needs single splines (times of shape (n,)); got a batch with "
+                f"times of shape {s.times.shape} (batches of equal shapes stack without pad_to)"
+            )
     splines = [s.unpad() for s in splines]
     counts = [s.num_knots for s in splines]
     n = max(counts) if pad_to is None else int(pad_to)

@@ -400,11 +400,16 @@ class Spline:
         """A new spline with the frame at knot ``i`` replaced (Section 3, local data).
 
         Only segments i−1 and i change; nothing else is recomputed (the spline caches no
-        per-segment data). ``derivatives`` must match the spline's k (orders 1..k).
+        per-segment data). ``derivatives`` must match the spline's k (orders 1..k). On a
+        padded spline ``i`` counts the real knots (``i = -1`` is the last real one).
         """
         n = self.num_knots
+        if self.count is not None and _is_concrete(self.count):
+            n = int(self.count)
         if not -n <= i < n:
             raise ValueError(f"with_frame: knot index `i`={i} out of range for {n} knots")
+        if self.count is not None and i < 0:
+            i = self.count + i
         if len(derivatives) != self.k:
             raise ValueError(
                 f"with_frame: expected {self.k} derivative arrays, got {len(derivatives)}"
@@ -507,7 +512,15 @@ def as_arrays(name, data, manifold=None):
             return jnp.asarray(data)  # a list of traced arrays (under jit)
         if host.dtype == object:
             raise TypeError(f"not a numeric array: {data!r:.80}")
-        return jax.device_put(host.astype(jax.dtypes.canonicalize_dtype(host.dtype), copy=False))
+        dtype = jax.dtypes.canonicalize_dtype(host.dtype)
+        # A copy: the spline must not share the caller's buffer (device_put may alias it).
+        converted = host.astype(dtype, copy=True)
+        if np.issubdtype(host.dtype, np.integer) and not np.array_equal(converted, host):
+            raise ValueError(
+                f"integers beyond the range of {dtype} (without jax_enable_x64); pass floats "
+                "or enable float64"
+            )
+        return jax.device_put(converted)
     except (TypeError, ValueError) as err:
         raise ValueError(
             f"`{name}` must be an array (or an array-like such as a list of "
@@ -697,11 +710,7 @@ def _round_onto(manifold, points, derivatives):
     unchanged, bit for bit."""
     n = jax.tree.leaves(points)[0].shape[0]
     extra = _size_class(n) - n  # padded as in _check_values_eagerly: one compile per class
-
-    def hold(x):
-        return np.pad(np.asarray(x), [(0, extra)] + [(0, 0)] * (x.ndim - 1), "edge")
-
-    err = np.asarray(_point_errors(manifold, jax.tree.map(hold, points) if extra else points))
+    err = np.asarray(_point_errors(manifold, jax.tree.map(lambda x: _hold_rows(x, extra), points)))
     err = err[:n]
     atol = default_atol(points)
     fix = (err > atol) & (err <= max(ROUNDED_TOL, atol))
@@ -725,15 +734,18 @@ def _round_onto(manifold, points, derivatives):
 def pad_frames(spline: Spline, n: int) -> Spline:
     """``spline`` (unpadded, c knots) padded to n knots with copies of its last frame at
     t_end + h, t_end + 2h, ... (h = t_{c−1} − t_{c−2}); in numpy when concrete. The one padding
-    rule: ``js.stack`` pads ragged batches with it (and sets ``count``), and the eager value
-    checks pad to a power of two with it, so that they compile once per size class."""
+    rule (``js.stack`` pads ragged batches with it and sets ``count``). The spacing is at least
+    two units in the last place of 2|t_end|, so that the padding times increase strictly
+    even where t_end + h rounds to t_end (float32 times of 2^24 s), and the padding segments
+    stay finite (their values and gradients are masked, never NaN)."""
     extra = n - spline.num_knots
     if extra <= 0:
         return spline
     xp = np if _is_concrete(spline) else jnp
     t = xp.asarray(spline.times)
     steps = xp.arange(1, extra + 1, dtype=t.dtype)
-    times = xp.concatenate([t, t[-1] + (t[-1] - t[-2]) * steps])
+    h = xp.maximum(t[-1] - t[-2], 2 * xp.spacing(2 * xp.abs(t[-1])))
+    times = xp.concatenate([t, t[-1] + h * steps])
 
     def hold(x):
         x = xp.asarray(x)
@@ -744,6 +756,14 @@ def pad_frames(spline: Spline, n: int) -> Spline:
         points=jax.tree.map(hold, spline.points),
         derivatives=tuple(jax.tree.map(hold, d) for d in spline.derivatives),
     )
+
+
+def _hold_rows(x, extra):
+    """``x`` with its last row repeated ``extra`` more times, in numpy (``x`` itself if 0)."""
+    if not extra:
+        return x
+    x = np.asarray(x)
+    return np.pad(x, [(0, extra)] + [(0, 0)] * (x.ndim - 1), "edge")
 
 
 #: Up to this many knots the eager checks pad the frames to the next power of two.
@@ -807,6 +827,11 @@ def _value_messages(spline) -> list[str]:
             "that |s| = 1 implies (Sphere.ambient_jet), or tangent vectors in its covariant "
             "convention"
         )
+    if spline.count is not None:
+        messages.append(
+            f"`count` (the real knot count of a padded spline) must be in [2, "
+            f"{spline.num_knots}]; got {{i}}"
+        )
     return messages
 
 
@@ -819,36 +844,56 @@ def _first(bad):
 
 
 @jit
-def _value_flags(spline):
-    """(ok, knot) pairs for every value condition; arrays, usable under jit and vmap."""
+def _value_flags(spline, real=None):
+    """(ok, knot) pairs for every value condition; arrays, usable under jit and vmap.
+
+    Only the first ``real`` knots are checked (an integer scalar, may be traced; default
+    ``spline.count``, or all): the rows after them (a padded spline's padding, or the rows
+    that :func:`_check_values_eagerly` adds to reach its size class) are never flagged."""
     man = spline.manifold
     times = spline.times
+    n = times.shape[0]
+    real = spline.count if real is None else real
+    if real is None:
+        valid = jnp.ones((n,), bool)
+    else:
+        valid = jnp.arange(n) < real
     atol = default_atol(spline.points)
-    ok, i = _first(~(times[1:] > times[:-1]))
+    ok, i = _first(~(times[1:] > times[:-1]) & valid[1:])
     flags = [(ok, i + 1)]
     for tree in (times, spline.points, *spline.derivatives):
         nonfinite = jnp.zeros(times.shape, bool)
         for leaf in jax.tree.leaves(tree):
             finite = jnp.isfinite(leaf).reshape(leaf.shape[0], -1)
             nonfinite = nonfinite | ~jnp.all(finite, axis=1)
-        flags.append(_first(nonfinite))
-    flags.append(_first(~(jax.vmap(man.point_error)(spline.points) <= atol)))
+        flags.append(_first(nonfinite & valid))
+    flags.append(_first(~(jax.vmap(man.point_error)(spline.points) <= atol) & valid))
     if spline.derivatives:
         v = spline.derivatives[0]
         terr = jax.vmap(man.tangent_error)(spline.points, v)
         norm = jax.vmap(lambda x: jnp.sqrt(sum(jnp.sum(a * a) for a in jax.tree.leaves(x))))(v)
-        flags.append(_first(~(terr <= atol * (1.0 + norm))))
+        flags.append(_first(~(terr <= atol * (1.0 + norm)) & valid))
     if spline.k >= 2:  # relative; the normal parts are redundant, so rounded data pass
         derr = jax.vmap(man.derivatives_error)(spline.points, spline.derivatives)
-        flags.append(_first(~(derr <= max(ROUNDED_TOL, atol))))
+        flags.append(_first(~(derr <= max(ROUNDED_TOL, atol)) & valid))
+    if spline.count is not None:
+        flags.append((((spline.count >= 2) & (spline.count <= n)), spline.count))
     return flags
 
 
 def _check_values_eagerly(spline):
-    # Padded to a size class (the padding repeats the last frame, so it passes every check
-    # the last frame passes, and the first failing knot is the same): one compile per class.
-    padded = pad_frames(spline, _size_class(spline.num_knots))
-    flags = jax.device_get(_value_flags(padded))  # one transfer for all the flags
+    # Padded to a size class, whose extra rows _value_flags does not check (`real`): one
+    # compile per class, not per knot count.
+    n = spline.num_knots
+    extra = _size_class(n) - n
+    padded = spline.replace(
+        times=_hold_rows(spline.times, extra),
+        points=jax.tree.map(lambda x: _hold_rows(x, extra), spline.points),
+        derivatives=tuple(
+            jax.tree.map(lambda x: _hold_rows(x, extra), d) for d in spline.derivatives
+        ),
+    )
+    flags = jax.device_get(_value_flags(padded, np.int32(n)))  # one transfer for all flags
     for (ok, i), msg in zip(flags, _value_messages(spline), strict=True):
         if not bool(ok):
             raise ValueError(msg.format(i=int(i)))

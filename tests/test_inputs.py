@@ -58,6 +58,35 @@ def test_lists_of_traced_arrays_under_jit():
     np.testing.assert_array_equal(np.asarray(value(*rows)), np.asarray(want))
 
 
+def test_the_spline_does_not_share_the_callers_buffers():
+    points = np.stack([np.arange(1024.0), np.zeros(1024)], 1)
+    s = js.interpolate(np.arange(1024.0), points, np.zeros((1024, 2)), m=2)
+    points[:] = 100.0  # the caller reuses its array
+    np.testing.assert_array_equal(np.asarray(s(jnp.asarray([1.5]))), [[1.5, 0.0]])
+
+
+def test_integers_beyond_int32_without_x64_are_an_error():
+    """Without x64 integers are int32: millisecond timestamps would wrap, so they are refused
+    (before, jnp.asarray raised OverflowError)."""
+    with jax.enable_x64(False):
+        with pytest.raises(ValueError, match="integers beyond the range of int32"):
+            js.interpolate([1700000000000, 1700000001000], [[0.0], [1.0]], m=1)
+
+
+def test_eager_checks_see_only_the_real_knots():
+    """The eager checks run on the frames padded to a size class (a power of two): the padding
+    is never reported, and valid data next to it is accepted."""
+    with pytest.raises(ValueError, match=r"`times` must be finite \(knot 2\)"):
+        js.interpolate([0.0, 1.0, np.inf], [[0.0], [1.0], [2.0]], m=1)
+    with pytest.raises(ValueError, match=r"strictly increasing \(knot 2\)"):
+        js.interpolate([0.0, 1.0, 1.0], [[0.0], [1.0], [2.0]], m=1)
+    # float32 times where t_end + h rounds to t_end, and times near the float32 maximum.
+    for t in ([16777214, 16777215, 16777216], [0.0, 2e38]):
+        t = np.asarray(t, np.float32)
+        s = js.interpolate(t, np.zeros((t.size, 1), np.float32), m=1)
+        assert s.dtype == jnp.float32
+
+
 def test_dtype_rule():
     f32 = np.float32
     s = js.interpolate(np.arange(3, dtype=f32), np.array(POINTS, f32), m=2)

@@ -117,7 +117,7 @@ def test_stack_pads_with_copies_of_the_last_frame():
         (lambda s: js.stack(s, pad_to=8.0), "`pad_to` must be None or an integer"),
         (lambda s: js.stack(s, pad_to=True), "`pad_to` must be None or an integer"),
         (lambda s: js.stack([s[0], s[0].replace(m=3)]), "must share manifold, m, k"),
-        (lambda s: js.stack([js.stack(s)]), "must be one spline"),
+        (lambda s: js.stack([js.stack(s), s[0]]), "padding needs single splines"),
         (lambda s: js.stack([s[0], "x"]), "must be a jaxspline Spline"),
         (lambda s: js.stack([]), "at least one spline"),
         (lambda s: js.stack(s).unpad(), "concrete `count`"),
@@ -294,6 +294,41 @@ def test_ragged_tune_in_one_vmap_equals_each_tune(name, free_ends):
             np.testing.assert_array_equal(
                 np.asarray(got.velocities[c - 1]), np.asarray(s.velocities[-1])
             )
+
+
+def test_padding_of_float32_times_at_a_rounding_tie_has_finite_gradients():
+    """float32 times 2^24 − 2, 2^24 − 1, 2^24: t_end + h rounds to t_end, so the padding is
+    spaced by two units in the last place of 2 t_end instead; it increases strictly and the
+    gradients stay finite (the padding segments are masked, never NaN)."""
+    t = np.asarray([16777214, 16777215, 16777216], np.float32)
+    a = js.interpolate(t, np.zeros((3, 1), np.float32), np.ones((3, 1), np.float32), m=2)
+    b = js.interpolate(t[:2], np.zeros((2, 1), np.float32), np.ones((2, 1), np.float32), m=2)
+    batch = js.stack([a, b], pad_to=4)
+    assert np.all(np.diff(np.asarray(batch.times), axis=1) > 0)
+    energy = jax.value_and_grad(lambda v, s: js.energy(s.replace(velocities=v), 2))
+    e, g = jax.vmap(energy)(batch.velocities, batch)
+    assert np.isfinite(np.asarray(e)).all() and np.isfinite(np.asarray(g)).all()
+    np.testing.assert_array_equal(np.asarray(g[0, 3:]), 0.0)
+
+
+def test_padded_with_frame_and_validate():
+    """``with_frame`` counts the real knots (-1 is the last real one); ``validate`` checks the
+    real knots and that the count is in [2, n]."""
+    from jax.experimental import checkify
+
+    splines = _splines("R3", seed=8)
+    batch = js.stack(splines, pad_to=PAD)
+    t = jnp.linspace(-0.5, 6.0, 17)
+    for i, s in enumerate(splines):
+        new = (jnp.ones(3), jnp.zeros(3))
+        got = _element(batch, i).with_frame(-1, *new)(t)
+        np.testing.assert_allclose(np.asarray(got), np.asarray(s.with_frame(-1, *new)(t)), **TIGHT)
+    with pytest.raises(ValueError, match="out of range for 3 knots"):
+        _element(batch, 0).with_frame(3, *new)
+    check = checkify.checkify(jax.vmap(lambda s: js.validate(s).times))
+    assert check(batch)[0].get() is None
+    bad = batch.replace(count=jnp.asarray([1, 6], jnp.int32))
+    assert "`count` (the real knot count" in check(bad)[0].get()
 
 
 def test_padded_uniform_grid_and_host_tools():
