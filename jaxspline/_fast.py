@@ -35,6 +35,7 @@ import jax.numpy as jnp
 
 from ._compile import jit
 from ._knots import locate
+from ._numerics import where_rows
 from ._two_step import segment_columns, segment_point
 from ._typing import Array, Data, Tree
 
@@ -366,9 +367,7 @@ def sample_value(spline, num_per_segment: int, endpoint: bool = True, block: int
         final = nseg - 1 if spline.count is None else spline.count - 2
         last = _rows_values(spline, final, 1, jnp.ones((1,), spline.dtype))
     if real is not None:  # padding segments hold s(t_end)
-        grid = jax.tree.map(
-            lambda g, x: jnp.where(real.reshape(-1, *(1,) * (g.ndim - 1)), g, x), grid, last
-        )
+        grid = where_rows(real, grid, last)
     if not endpoint and out is None:
         return grid
     out = _zeros(_grid_spec(spline, num, endpoint)) if out is None else out

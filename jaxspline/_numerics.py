@@ -21,6 +21,7 @@ import jax
 import jax.numpy as jnp
 
 __all__ = [
+    "where_rows",
     "eps_sq",
     "safe_norm",
     "safe_atan2_angle",
@@ -407,3 +408,16 @@ def atan2_sqrt_ratio(y2, x):
     return jnp.where(
         tiny, _series(tiny, u, _ATAN_SERIES) / x_safe, jnp.where(degenerate, 0.0, general)
     )
+
+
+def where_rows(mask, new, old=0.0):
+    """Row selection on pytrees: the rows of ``new`` where ``mask`` (1-D, the leading axis) is
+    True, those of ``old`` elsewhere (``old`` a pytree like ``new``, or a scalar). The one
+    helper for masks over knots, segments and queries (padding, clamping, per-knot orders)."""
+
+    def rows(a):
+        return mask.reshape(-1, *(1,) * (jnp.ndim(a) - 1))
+
+    if isinstance(old, (int, float)):
+        return jax.tree.map(lambda a: jnp.where(rows(a), a, old), new)
+    return jax.tree.map(lambda a, b: jnp.where(rows(a), a, b), new, old)

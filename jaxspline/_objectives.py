@@ -58,6 +58,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._jets import arithmetic, covariant_derivatives, segment_jet
+from ._numerics import where_rows
 from ._typing import Array, Data
 from .manifolds._euclidean import Euclidean
 
@@ -104,7 +105,7 @@ def _real(spline, per_segment):
     real = spline._real_segments()
     if real is None:
         return per_segment
-    return jnp.where(real.reshape(-1, *(1,) * (per_segment.ndim - 1)), per_segment, 0.0)
+    return where_rows(real, per_segment)
 
 
 def _quadrature(spline, order, transform, nodes):

@@ -27,6 +27,7 @@ from . import _fast, _taylor
 from ._compile import jit
 from ._jets import arithmetic, covariant_derivatives, segment_jet, velocity_derivatives
 from ._knots import locate
+from ._numerics import where_rows
 from ._smoothing import Smoothing
 from ._smoothing import smoothing as _make_smoothing
 from ._two_step import left_component, right_component
@@ -356,11 +357,7 @@ class Spline:
         jets = jax.vmap(lambda *a: segment_jet(man, phi, *a, order, how))(p0, d0, p1, d1, h, tau)
         if self.extrapolate == "clamp":
             inside = (tf >= self.times[0]) & (tf <= self._t_end)
-
-            def zero(x):
-                return jnp.where(inside.reshape(-1, *(1,) * (x.ndim - 1)), x, 0.0)
-
-            jets = [jets[0]] + [jax.tree.map(zero, d) for d in jets[1:]]
+            jets = [jets[0]] + [where_rows(inside, d) for d in jets[1:]]
         return [jax.tree.map(lambda x: x.reshape(*shape, *x.shape[1:]), d) for d in jets]
 
     def _covariant(self, t, order):
@@ -719,9 +716,7 @@ def _round_onto(manifold, points, derivatives):
     keep = jnp.asarray(fix)
 
     def select(new, old):
-        return jax.tree.map(
-            lambda a, b: jnp.where(keep.reshape((-1,) + (1,) * (a.ndim - 1)), a, b), new, old
-        )
+        return where_rows(keep, new, old)
 
     points = select(jax.vmap(manifold.project_point)(points), points)
     if derivatives:
@@ -748,8 +743,7 @@ def pad_frames(spline: Spline, n: int) -> Spline:
     times = xp.concatenate([t, t[-1] + h * steps])
 
     def hold(x):
-        x = xp.asarray(x)
-        return xp.concatenate([x, xp.repeat(x[-1:], extra, axis=0)])
+        return _hold_rows(x, extra, xp)
 
     return spline.replace(
         times=times,
@@ -758,12 +752,13 @@ def pad_frames(spline: Spline, n: int) -> Spline:
     )
 
 
-def _hold_rows(x, extra):
-    """``x`` with its last row repeated ``extra`` more times, in numpy (``x`` itself if 0)."""
+def _hold_rows(x, extra, xp=np):
+    """``x`` with its last row repeated ``extra`` more times (``x`` itself if 0), in numpy
+    (``xp=np``) or jax.numpy."""
     if not extra:
         return x
-    x = np.asarray(x)
-    return np.pad(x, [(0, extra)] + [(0, 0)] * (x.ndim - 1), "edge")
+    x = xp.asarray(x)
+    return xp.concatenate([x, xp.repeat(x[-1:], extra, axis=0)])
 
 
 #: Up to this many knots the eager checks pad the frames to the next power of two.
@@ -799,12 +794,7 @@ def _apply_orders(orders, derivatives, n, k):
             raise ValueError(f"`orders` must be integers in [0, {k}]; got {o.tolist()}")
     out = []
     for j, d in enumerate(derivatives, start=1):
-        keep = jnp.asarray(orders_arr) >= j
-
-        def mask(x, keep=keep):
-            return jnp.where(keep.reshape((n,) + (1,) * (x.ndim - 1)), x, 0.0)
-
-        out.append(jax.tree.map(mask, d))
+        out.append(where_rows(jnp.asarray(orders_arr) >= j, d))
     return tuple(out)
 
 

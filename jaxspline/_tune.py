@@ -45,6 +45,7 @@ import optax
 
 from ._compile import LOOP_COMPILER_OPTIONS, jit
 from ._minimize import LBFGS, TuneHistory, minimize
+from ._numerics import where_rows
 from ._objectives import get_objective
 from ._smoothing import Smoothing, smoothing
 from ._spline import Spline, _is_concrete
@@ -112,26 +113,12 @@ def _prepare(spline: Spline, free, free_ends: bool, smoothing_degree: int):
         if not free_ends:
             d = jax.tree.map(lambda x: x[1:-1], d)
             free_knots = None if free_knots is None else free_knots[1:-1]
-        params[name] = _zero_unless(free_knots, d)
+        params[name] = d if free_knots is None else where_rows(free_knots, d)
     if "times" in free:
-        params["times"] = _zero_unless(
-            spline._real_segments(), jnp.log(spline.times[1:] - spline.times[:-1])
-        )
+        log_h = jnp.log(spline.times[1:] - spline.times[:-1])
+        real = spline._real_segments()
+        params["times"] = log_h if real is None else where_rows(real, log_h)
     return params, spline
-
-
-def _select_rows(mask, new, old):
-    """The rows of ``new`` where ``mask`` (leading axis) is True, of ``old`` elsewhere."""
-    return jax.tree.map(
-        lambda a, b: jnp.where(mask.reshape(-1, *(1,) * (a.ndim - 1)), a, b), new, old
-    )
-
-
-def _zero_unless(mask, tree):
-    """``tree`` with the rows where ``mask`` is False set to 0 (``mask`` None: unchanged)."""
-    if mask is None:
-        return tree
-    return _select_rows(mask, tree, jax.tree.map(jnp.zeros_like, tree))
 
 
 def _free_knots(spline: Spline, free_ends: bool):
@@ -178,7 +165,7 @@ def _merge(params, params0, base: Spline, free_ends: bool) -> Spline:
                 lambda v, w: jnp.concatenate([v[:1], w, v[-1:]], axis=0), derivatives[j - 1], u
             )
         if base.count is not None:  # padded: the rows that are not free keep the base's data
-            u = _select_rows(_free_knots(base, free_ends), u, derivatives[j - 1])
+            u = where_rows(_free_knots(base, free_ends), u, derivatives[j - 1])
         derivatives[j - 1] = u
     if any(_derivative_order(name) for name in params):
         changes["derivatives"] = tuple(derivatives)
