@@ -14,7 +14,9 @@ Conventions
   d^j s/dt^j = h_i^{−j} d^j s/dτ^j with h_i fixed along the segment (DESIGN.md, "Real time").
   The jet is taken in τ and scaled.
 * Jets are lists ``[s, s^(1), ..., s^(K)]`` of embedded (ambient) points and derivatives, each
-  shaped like a point (pytrees on products).
+  shaped like a batch of points, ``(B, *point_shape)`` (pytrees on products): every function
+  here takes a batch of queries (one segment's frames per query) and runs one Taylor pass
+  over the batched formula.
 * Covariant derivatives (the Levi-Civita connection of the metric induced by the embedding
   that ``manifold.project`` projects from, Section 4.1) of ṡ along s, in tangent coordinates:
 
@@ -65,6 +67,7 @@ from ._two_step import segment_point
 
 __all__ = [
     "segment_jet",
+    "grid",
     "covariant_derivatives",
     "velocity_derivatives",
     "arithmetic",
@@ -162,44 +165,68 @@ def _arithmetic_of(manifold, arithmetic):
     return arithmetic if manifold.taylor_mode else "nested"
 
 
+def grid(tau, per_segment):
+    """The (segment, τ) grid as one batch, segment-major: ``per_segment`` (a pytree, leading
+    axis n − 1) repeated for each of the q nodes ``tau`` (q,), and the nodes tiled; a result
+    on the batch reshapes to (n − 1, q)."""
+    q = tau.shape[0]
+    rows = jax.tree.map(lambda x: jnp.repeat(x, q, axis=0), per_segment)
+    return rows, jnp.tile(tau, jax.tree.leaves(per_segment)[0].shape[0])
+
+
+def _scale_rows(x, factor):
+    """``x`` (leading axis B) times ``factor`` (B,), row by row."""
+    return x * factor.reshape(-1, *(1,) * (jnp.ndim(x) - 1))
+
+
 def segment_jet(manifold, phi, p0, d0, p1, d1, h, tau, order: int, arithmetic: str = "jet") -> list:
-    """[s, ds/dt, ..., d^K s/dt^K] at one query of one segment (K = ``order``, static).
+    """[s, ds/dt, ..., d^K s/dt^K] at a batch of B queries, each on its own segment
+    (K = ``order``, static).
 
-    Args: as :func:`~jaxspline._two_step.segment_point` (single points, scalar ``h`` and
-    ``tau``), plus ``order`` >= 0 and the Taylor ``arithmetic`` (:func:`arithmetic`).
-    Returns a list of K + 1 pytrees shaped like a point.
+    Args: as :func:`~jaxspline._two_step.segment_point`, with a leading batch axis B on every
+    argument (the frames of each query's segment; ``h`` and ``tau`` of shape (B,)), plus
+    ``order`` >= 0 and the Taylor ``arithmetic`` (:func:`arithmetic`).
+    Returns a list of K + 1 pytrees shaped like a batch of points, ``(B, *point_shape)``.
+
+    The Taylor pass runs once over the batched formula (``jax.vmap`` of ``segment_point``
+    inside the jet), not once per point under a ``vmap``: each primitive of the formula is
+    traced once, with no batching layer between the series arithmetic and the program.
     """
+
+    def points(x):
+        return jax.vmap(lambda *a: segment_point(manifold, phi, *a))(p0, d0, p1, d1, h, x)
+
     if order == 0:
-        return [segment_point(manifold, phi, p0, d0, p1, d1, h, tau)]
-
-    def point(x):
-        return segment_point(manifold, phi, p0, d0, p1, d1, h, x)
-
+        return [points(tau)]
     how = _arithmetic_of(manifold, arithmetic)
     if how != "nested":
-        primal, series = _tree_jet(point, (tau,), (_series(tau, order),), how)
-    else:
-        primal, series = _nested_jet(point, tau, order)
+        primal, series = _tree_jet(points, (tau,), (_series(tau, order),), how)
+    else:  # every point depends on its own τ only: one batched jvp per order
+        primal, series = _nested_jet(points, tau, order)
     inv_h = 1.0 / h
     scaled = [
-        jax.tree.map(lambda x, j=j: x * inv_h**j, term) for j, term in enumerate(series, start=1)
+        jax.tree.map(lambda x, j=j: _scale_rows(x, inv_h**j), term)
+        for j, term in enumerate(series, start=1)
     ]
     return [primal, *scaled]
 
 
 def covariant_derivatives(manifold, jet: list, order: int, arithmetic: str = "jet") -> list:
-    """[V_1, ..., V_J] (J = ``order``) at one point from its time jet ``[s, s', ..., s^(J)]``
-    (see the module docstring), each in tangent coordinates (``manifold.tangent_shape``)."""
+    """[V_1, ..., V_J] (J = ``order``) at a batch of points from their time jets
+    ``[s, s', ..., s^(J)]`` (leading batch axis B on each entry, as :func:`segment_jet`
+    returns them; see the module docstring), each ``(B, *manifold.tangent_shape)``."""
     if not 1 <= order <= len(jet) - 1:
         raise ValueError(f"covariant_derivatives: need 1 <= order <= {len(jet) - 1}; got {order}")
+    project = jax.vmap(manifold.project)
     s, s_series = jet[0], list(jet[1:])
-    out = [manifold.project(s, s_series[0])]
+    out = [project(s, s_series[0])]
     if order == 1:
         return out
     # A_2 = s̈ (ambient), with its series s''', ..., s^(J).
     a, a_series = s_series[1], s_series[2:]
-    out.append(manifold.project(s, a))
+    out.append(project(s, a))
 
+    @jax.vmap
     def field(point, ambient):
         return manifold.to_ambient(point, manifold.project(point, ambient))
 
@@ -209,22 +236,24 @@ def covariant_derivatives(manifold, jet: list, order: int, arithmetic: str = "je
             field, (s, a), (s_series[:n], a_series), _arithmetic_of(manifold, arithmetic)
         )
         a, a_series = g_series[0], g_series[1:]
-        out.append(manifold.project(s, a))
+        out.append(project(s, a))
     return out
 
 
 def velocity_derivatives(manifold, jet: list, order: int, arithmetic: str = "jet") -> list:
-    """[ξ, ξ', ..., ξ^(order)] at one point from its time jet ``[s, s', ..., s^(order+1)]``:
-    the velocity ξ = project(s, ṡ) in tangent coordinates and its plain time derivatives (on
-    Lie groups, of the spatial or body velocity: angular acceleration, angular jerk, ...; the
-    data of a k-frame), by one jet of ``project`` along the jets of s and ṡ."""
+    """[ξ, ξ', ..., ξ^(order)] at a batch of points from their time jets
+    ``[s, s', ..., s^(order+1)]`` (leading batch axis B): the velocity ξ = project(s, ṡ) in
+    tangent coordinates and its plain time derivatives (on Lie groups, of the spatial or body
+    velocity: angular acceleration, angular jerk, ...; the data of a k-frame), by one jet of
+    ``project`` along the jets of s and ṡ."""
     if not 0 <= order <= len(jet) - 2:
         raise ValueError(f"velocity_derivatives: need 0 <= order <= {len(jet) - 2}; got {order}")
+    project = jax.vmap(manifold.project)
     s, s_series = jet[0], list(jet[1:])
     if order == 0:
-        return [manifold.project(s, s_series[0])]
+        return [project(s, s_series[0])]
     xi, xi_series = _tree_jet(
-        manifold.project,
+        project,
         (s, s_series[0]),
         (s_series[:order], s_series[1 : order + 1]),
         _arithmetic_of(manifold, arithmetic),

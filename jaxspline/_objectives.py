@@ -57,7 +57,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._jets import arithmetic, covariant_derivatives, segment_jet
+from ._jets import arithmetic, covariant_derivatives, grid, segment_jet
 from ._numerics import where_rows
 from ._typing import Array, Data
 from .manifolds._euclidean import Euclidean
@@ -165,13 +165,10 @@ def _covariant_sq_norm(spline, tau, order):
     phi = spline.smoothing
     how = arithmetic(man, (n - 1) * tau.shape[0])
 
-    def sq_norm(p0, d0, p1, d1, h, x):
-        jet = segment_jet(man, phi, p0, d0, p1, d1, h, x, order, how)
-        v = covariant_derivatives(man, jet, order, how)[-1]
-        return man.inner(jet[0], v, v)
-
-    per_node = jax.vmap(sq_norm, in_axes=(None, None, None, None, None, 0))
-    return jax.vmap(per_node, in_axes=(0, 0, 0, 0, 0, None))(p0, d0, p1, d1, h, tau)
+    frames, taus = grid(tau, (p0, d0, p1, d1, h))
+    jet = segment_jet(man, phi, *frames, taus, order, how)
+    v = covariant_derivatives(man, jet, order, how)[-1]
+    return jax.vmap(man.inner)(jet[0], v, v).reshape(n - 1, tau.shape[0])
 
 
 def _safe_sqrt(x):

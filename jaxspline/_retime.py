@@ -45,7 +45,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._compile import jit
-from ._jets import arithmetic, covariant_derivatives, segment_jet
+from ._jets import arithmetic, covariant_derivatives, grid, segment_jet
 from ._objectives import _safe_sqrt
 from .manifolds import SE3, Euclidean, Product
 from .manifolds._so3 import _skew_vee3
@@ -106,21 +106,26 @@ def _norm(v):
 
 
 def _point_norms(man, jet):
-    """(speeds (C,), accelerations (C,)) at one point from its jet [s, ṡ, s̈]."""
+    """(speeds (B, C), accelerations (B, C)) at a batch of points from their jets
+    [s, ṡ, s̈] (leading axis B, as ``segment_jet`` returns them)."""
     if isinstance(man, SE3):
-        s, s1, s2 = jet
-        r = s[:3, :3]
-        w, a = _skew_vee3(s1[:3, :3] @ r.T), _skew_vee3(s2[:3, :3] @ r.T)
-        return (jnp.stack([_norm(w), _norm(s1[:3, 3])]), jnp.stack([_norm(a), _norm(s2[:3, 3])]))
+
+        def one(s, s1, s2):
+            r = s[:3, :3]
+            w, a = _skew_vee3(s1[:3, :3] @ r.T), _skew_vee3(s2[:3, :3] @ r.T)
+            return jnp.stack([_norm(w), _norm(s1[:3, 3])]), jnp.stack([_norm(a), _norm(s2[:3, 3])])
+
+        return jax.vmap(one)(*jet)
     v1, v2 = covariant_derivatives(man, jet, 2)
-    if isinstance(man, Product):
-        sp = [_safe_sqrt(f.inner(p, a, a)) for f, p, a in zip(man.factors, jet[0], v1, strict=True)]
-        ac = [_safe_sqrt(f.inner(p, a, a)) for f, p, a in zip(man.factors, jet[0], v2, strict=True)]
-        return jnp.stack(sp), jnp.stack(ac)
-    return (
-        jnp.stack([_safe_sqrt(man.inner(jet[0], v1, v1))]),
-        jnp.stack([_safe_sqrt(man.inner(jet[0], v2, v2))]),
-    )
+
+    def norms(p, a):
+        if isinstance(man, Product):
+            return jnp.stack(
+                [_safe_sqrt(f.inner(x, y, y)) for f, x, y in zip(man.factors, p, a, strict=True)]
+            )
+        return jnp.stack([_safe_sqrt(man.inner(p, a, a))])
+
+    return jax.vmap(norms)(jet[0], v1), jax.vmap(norms)(jet[0], v2)
 
 
 @jit
@@ -128,16 +133,13 @@ def _segment_peaks(spline, tau):
     """Per segment and channel, the peak speed and acceleration at the local parameters
     ``tau`` (q,): two (n − 1, C)."""
     man = spline.manifold
-    p0, d0, p1, d1 = spline._frames(jnp.arange(spline.num_knots - 1))
+    n = spline.num_knots
+    p0, d0, p1, d1 = spline._frames(jnp.arange(n - 1))
     h = spline.times[1:] - spline.times[:-1]
-    phi = spline.smoothing
-    how = arithmetic(man, (spline.num_knots - 1) * tau.shape[0])
-
-    def one(p0, d0, p1, d1, h, x):
-        return _point_norms(man, segment_jet(man, phi, p0, d0, p1, d1, h, x, 2, how))
-
-    per_node = jax.vmap(one, in_axes=(None, None, None, None, None, 0))
-    sp, ac = jax.vmap(per_node, in_axes=(0, 0, 0, 0, 0, None))(p0, d0, p1, d1, h, tau)
+    how = arithmetic(man, (n - 1) * tau.shape[0])
+    frames, taus = grid(tau, (p0, d0, p1, d1, h))
+    sp, ac = _point_norms(man, segment_jet(man, spline.smoothing, *frames, taus, 2, how))
+    sp, ac = (x.reshape(n - 1, tau.shape[0], -1) for x in (sp, ac))
     return jnp.max(sp, axis=1), jnp.max(ac, axis=1)
 
 

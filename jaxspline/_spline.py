@@ -354,7 +354,7 @@ class Spline:
         p0, d0, p1, d1 = self._frames(idx)
         man, phi = self.manifold, self.smoothing
         how = arithmetic(man, tf.size)
-        jets = jax.vmap(lambda *a: segment_jet(man, phi, *a, order, how))(p0, d0, p1, d1, h, tau)
+        jets = segment_jet(man, phi, p0, d0, p1, d1, h, tau, order, how)
         if self.extrapolate == "clamp":
             inside = (tf >= self.times[0]) & (tf <= self._t_end)
             jets = [jets[0]] + [where_rows(inside, d) for d in jets[1:]]
@@ -367,7 +367,7 @@ class Spline:
         jets = self._jet(t.reshape(-1), order)
         man = self.manifold
         how = arithmetic(man, t.size)
-        out = jax.vmap(lambda *j: covariant_derivatives(man, list(j), order, how)[-1])(*jets)
+        out = covariant_derivatives(man, jets, order, how)[-1]
         return jax.tree.map(lambda x: x.reshape(*shape, *x.shape[1:]), out)
 
     def _velocity_jet(self, t, order):
@@ -378,7 +378,7 @@ class Spline:
         jets = self._jet(t.reshape(-1), order + 1)
         man = self.manifold
         how = arithmetic(man, t.size)
-        out = jax.vmap(lambda *j: velocity_derivatives(man, list(j), order, how))(*jets)
+        out = velocity_derivatives(man, jets, order, how)
         return [jax.tree.map(lambda x: x.reshape(*shape, *x.shape[1:]), o) for o in out]
 
     def _euclidean_derivative(self, t, order):

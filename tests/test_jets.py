@@ -211,12 +211,9 @@ def _segment_jets(s, order, how):
     h = s.times[1:] - s.times[:-1]
     tau = jnp.linspace(0.0, 1.0, 7)
 
-    def one(p0, d0, p1, d1, h, x):
-        jet = _jets.segment_jet(man, s.smoothing, p0, d0, p1, d1, h, x, order, how)
-        return jet, _jets.covariant_derivatives(man, jet, order, how)
-
-    per_node = jax.vmap(one, in_axes=(None, None, None, None, None, 0))
-    return jax.vmap(per_node, in_axes=(0, 0, 0, 0, 0, None))(p0, d0, p1, d1, h, tau)
+    frames, taus = _jets.grid(tau, (p0, d0, p1, d1, h))
+    jet = _jets.segment_jet(man, s.smoothing, *frames, taus, order, how)
+    return jet, _jets.covariant_derivatives(man, jet, order, how)
 
 
 @pytest.mark.parametrize("name", ["SO3", "SO3_quat_body", "SE3", "S2", "SO3xR3"])
