@@ -6,8 +6,9 @@ and rev, eps = 1e-5, atol = rtol = 1e-5) with respect to points, velocities, kno
 parameters.
 
 Compile budget: every function is jitted (the objectives are stacked into one vector-valued
-function per manifold). On R^d and Product(Euclidean) (the generic manifold code path: time
-jets, ``project``, ``inner``) gradients are checked in both modes (``check_grads``). On Sphere(2),
+function per manifold; beyond R^d each grid and order of time jets once, ``_objective_vector``).
+On R^d and Product(Euclidean) (the generic manifold code path: time jets, ``project``,
+``inner``) gradients are checked in both modes (``check_grads``). On Sphere(2),
 SO3 and SE3 the programs are large (every objective is a time jet of the segment formulas), so
 only reverse mode, the one ``jax.grad`` and ``js.tune`` use, is checked there, against central
 finite differences in one random direction (``jax.test_util.check_vjp``), with the values and
@@ -215,18 +216,24 @@ def test_peaks_penalties_and_names():
 
 
 def _objective_vector(spline, vmax, amax):
-    """Every objective; on Product(R^d) (the generic code path, whose order-1 objectives are
-    covered by R^d) only the energies and the acceleration objectives, to save compile time.
-    The covariant jerk (order 3) is left out on curved manifolds: check_grads of it compiles
-    for minutes there; its generic code is checked on Product(R^d), its values on a great
-    circle, and its gradient on SO3 in tests/test_jets.py."""
+    """Every objective on R^d. The other manifolds share R^d's transforms (quadrature, p-norm
+    peaks, penalties) on top of one manifold-dependent function, ‖V_j‖² on a (segment, τ) grid
+    (``_sq_norm_at``): a time jet per grid point. So they check what the manifold changes,
+    each grid and order once: the energies E_1, E_2 (Gauss–Legendre nodes) and the
+    acceleration peak and penalty (the uniform grid, with τ = 0, 1/2 and 1, where the blend
+    switches ends); on Product(R^d) (the generic code path) also E_3. Arc length, the speed
+    peak and the speed penalty (order 1, the same jets as E_1 and the uniform grid) are
+    checked on R^d: on the curved manifolds each would add one more traced and compiled jet
+    program to the largest programs of the suite. The
+    covariant jerk on curved manifolds: its generic code is checked on Product(R^d), its
+    values on a great circle, and its gradient on SO3 in tests/test_jets.py."""
     man = spline.manifold
     flat = isinstance(man, js.Euclidean | jm.Product)
     values = [js.energy(spline, j) for j in ((1, 2, 3) if flat else (1, 2))]
     if isinstance(man, js.Euclidean):
-        values += [js.energy(spline, 4), js.energy(spline, 2, nodes=6)]
-    if not isinstance(man, jm.Product):
         values += [
+            js.energy(spline, 4),
+            js.energy(spline, 2, nodes=6),
             js.arc_length(spline),
             js.peak_speed(spline, p=8),
             js.speed_limit_penalty(spline, vmax),
@@ -244,7 +251,7 @@ def _parameterized(spline):
     velocities (projected to T_p), knot times and φ params."""
     man = spline.manifold
     p0 = spline.points
-    vmax = 0.8 * float(js.peak_speed(spline))
+    vmax = 0.8 * float(js.peak_speed(spline)) if isinstance(man, js.Euclidean) else None
     amax = 0.8 * float(js.peak_acceleration(spline))
 
     def tangent(p, u):
