@@ -15,8 +15,8 @@ Conventions
   The jet is taken in τ and scaled.
 * Jets are lists ``[s, s^(1), ..., s^(K)]`` of embedded (ambient) points and derivatives, each
   shaped like a batch of points, ``(B, *point_shape)`` (pytrees on products): every function
-  here takes a batch of queries (one segment's frames per query) and runs one Taylor pass
-  over the batched formula.
+  here takes a batch of queries, each with its segment's frames (how the batch meets the
+  Taylor pass: :func:`_batched_jet`).
 * Covariant derivatives (the Levi-Civita connection of the metric induced by the embedding
   that ``manifold.project`` projects from, Section 4.1) of ṡ along s, in tangent coordinates:
 
