@@ -224,9 +224,9 @@ def _objective_vector(spline, vmax, amax):
     switches ends); on Product(R^d) (the generic code path) also E_3. Arc length, the speed
     peak and the speed penalty (order 1, the same jets as E_1 and the uniform grid) are
     checked on R^d: on the curved manifolds each would add one more traced and compiled jet
-    program to the largest programs of the suite. The
-    covariant jerk on curved manifolds: its generic code is checked on Product(R^d), its
-    values on a great circle, and its gradient on SO3 in tests/test_jets.py."""
+    program to the largest programs of the suite. The covariant jerk on curved manifolds: its
+    generic code is checked on Product(R^d), its values on a great circle, and its gradient
+    on SO3 in tests/test_jets.py."""
     man = spline.manifold
     flat = isinstance(man, js.Euclidean | jm.Product)
     values = [js.energy(spline, j) for j in ((1, 2, 3) if flat else (1, 2))]
