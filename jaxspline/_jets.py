@@ -61,7 +61,7 @@ import jax
 import jax.numpy as jnp
 from jax.experimental import jet as _jet
 
-from ._numerics import taylor_mode
+from ._numerics import scale_rows, taylor_mode
 from ._series import taylor as _stacked_taylor
 from ._two_step import segment_point
 
@@ -174,11 +174,6 @@ def grid(tau, per_segment):
     return rows, jnp.tile(tau, jax.tree.leaves(per_segment)[0].shape[0])
 
 
-def _scale_rows(x, factor):
-    """``x`` (leading axis B) times ``factor`` (B,), row by row."""
-    return x * factor.reshape(-1, *(1,) * (jnp.ndim(x) - 1))
-
-
 def _batched_jet(fun, consts, primals: tuple, series: tuple, arithmetic: str):
     """:func:`_tree_jet` of a per-point ``fun(consts, *primals)`` at a batch of points: every
     leaf of ``consts`` (constant along the jet), ``primals`` and their ``series`` has a
@@ -219,10 +214,7 @@ def segment_jet(manifold, phi, p0, d0, p1, d1, h, tau, order: int, arithmetic: s
     how = _arithmetic_of(manifold, arithmetic)
     primal, series = _batched_jet(point, frames, (tau,), (_series(tau, order),), how)
     inv_h = 1.0 / h
-    scaled = [
-        jax.tree.map(lambda x, j=j: _scale_rows(x, inv_h**j), term)
-        for j, term in enumerate(series, start=1)
-    ]
+    scaled = [scale_rows(term, inv_h**j) for j, term in enumerate(series, start=1)]
     return [primal, *scaled]
 
 

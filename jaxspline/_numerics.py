@@ -22,6 +22,7 @@ import jax.numpy as jnp
 
 __all__ = [
     "where_rows",
+    "scale_rows",
     "eps_sq",
     "safe_norm",
     "safe_atan2_angle",
@@ -410,14 +411,21 @@ def atan2_sqrt_ratio(y2, x):
     )
 
 
+def _along_rows(v, a):
+    """The 1-D ``v`` shaped to broadcast along the leading axis of ``a``."""
+    return v.reshape(-1, *(1,) * (jnp.ndim(a) - 1))
+
+
 def where_rows(mask, new, old=0.0):
     """Row selection on pytrees: the rows of ``new`` where ``mask`` (1-D, the leading axis) is
     True, those of ``old`` elsewhere (``old`` a pytree like ``new``, or a scalar). The one
     helper for masks over knots, segments and queries (padding, clamping, per-knot orders)."""
-
-    def rows(a):
-        return mask.reshape(-1, *(1,) * (jnp.ndim(a) - 1))
-
     if isinstance(old, (int, float)):
-        return jax.tree.map(lambda a: jnp.where(rows(a), a, old), new)
-    return jax.tree.map(lambda a, b: jnp.where(rows(a), a, b), new, old)
+        return jax.tree.map(lambda a: jnp.where(_along_rows(mask, a), a, old), new)
+    return jax.tree.map(lambda a, b: jnp.where(_along_rows(mask, a), a, b), new, old)
+
+
+def scale_rows(tree, factor):
+    """Every leaf of ``tree`` times ``factor`` (1-D, one value per row of the leading axis):
+    per-query 1/h^j of the time jets, per-knot time scales of retiming."""
+    return jax.tree.map(lambda a: a * _along_rows(factor, a), tree)

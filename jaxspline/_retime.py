@@ -46,6 +46,7 @@ import numpy as np
 
 from ._compile import jit
 from ._jets import arithmetic, covariant_derivatives, grid, segment_jet
+from ._numerics import scale_rows
 from ._objectives import _safe_sqrt
 from .manifolds import SE3, Euclidean, Product
 from .manifolds._so3 import _skew_vee3
@@ -189,10 +190,9 @@ def _stretch(spline, seg, knot):
     times = jnp.asarray(np.concatenate([[t[0]], t[0] + np.cumsum(h)]), spline.dtype)
     k = jnp.asarray(knot, spline.dtype)
 
-    def scale(d, q):
-        return jax.tree.map(lambda x: x / k.reshape((-1,) + (1,) * (x.ndim - 1)) ** q, d)
-
-    derivatives = tuple(scale(d, q) for q, d in enumerate(spline.derivatives, start=1))
+    derivatives = tuple(
+        scale_rows(d, 1.0 / k**q) for q, d in enumerate(spline.derivatives, start=1)
+    )
     return spline.replace(times=times, derivatives=derivatives)
 
 
