@@ -34,7 +34,7 @@ import math
 import jax
 import jax.numpy as jnp
 
-from ._spline import as_arrays, interpolate
+from ._spline import as_arrays, check_times_resolved, interpolate
 from ._tune import tune
 from ._typing import Data, Tree
 from .manifolds import Euclidean
@@ -154,9 +154,10 @@ def estimate_derivatives(
         raise ValueError(f"estimate_derivatives: `method` must be one of {METHODS}; got {method!r}")
     if order not in (1, 2, 3):
         raise ValueError(f"estimate_derivatives: `order` must be 1, 2 or 3; got {order!r}")
-    times = as_arrays("times", times)
+    raw_times, times = times, as_arrays("times", times)
     points = as_arrays("points", points, manifold)
     dtype = jnp.result_type(times, *jax.tree.leaves(points), float)  # interpolate's rule
+    check_times_resolved("estimate_derivatives: `times`", raw_times, dtype)
     times = times.astype(dtype)
     points = jax.tree.map(lambda x: jnp.asarray(x, dtype), points)
     if manifold is None:

@@ -52,7 +52,7 @@ from ._estimate import estimate_derivatives
 from ._gcv import gcv_weight
 from ._minimize import LBFGS, minimize
 from ._objectives import energy
-from ._spline import Spline, as_arrays, interpolate
+from ._spline import Spline, as_arrays, check_times_resolved, interpolate
 from ._two_step import segment_point
 from ._typing import Data, Tree
 from .manifolds import Euclidean, Product, Sphere
@@ -484,6 +484,11 @@ def fit(
     if knots.size < 2 or not np.all(np.diff(knots) > 0):
         raise ValueError("fit: knot times must be strictly increasing, at least 2")
     dtype = jnp.result_type(float)
+    check_times_resolved(
+        "fit: the knot times" + (" (from `knot_spacing`)" if knot_times is None else ""),
+        knots,
+        dtype,
+    )
     ys = jax.tree.map(lambda a: jnp.asarray(a, dtype), as_arrays("samples", samples, manifold))
     if manifold is None:
         manifold = Euclidean(jax.tree.leaves(ys)[0].shape[-1])

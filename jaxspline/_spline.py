@@ -525,6 +525,33 @@ def as_arrays(name, data, manifold=None):
         ) from None
 
 
+def check_times_resolved(name: str, raw, dtype) -> None:
+    """Raise ValueError where concrete times ``raw`` (as the caller gave them) increase strictly
+    but stop doing so once cast to ``dtype``: times recorded as Unix seconds (TUM, EuRoC:
+    about 1.4e9 s) are 128 s apart in float32, so the knots of a 200 Hz recording collapse and
+    every value computed from them is NaN. ``name`` starts the message. Tracers and
+    non-numeric input pass (the later checks name them)."""
+    try:
+        host = np.asarray(raw, np.float64).reshape(-1)
+    except (TypeError, ValueError, jax.errors.ConcretizationTypeError):
+        return
+    if host.size < 2 or not np.all(np.isfinite(host)):
+        return
+    cast = host.astype(np.dtype(dtype))
+    lost = (np.diff(host) > 0) & ~(np.diff(cast) > 0)
+    if not lost.any():
+        return
+    i = int(np.argmax(lost)) + 1
+    dtype_name = np.dtype(dtype).name
+    raise ValueError(
+        f"{name}: knots {i - 1} and {i} ({float(host[i - 1])!r} and {float(host[i])!r}) are "
+        f"distinct, but "
+        f"{dtype_name} cannot tell them apart: it resolves {float(np.spacing(cast[i])):.3g} at "
+        f"that magnitude. Subtract a time origin first (times - times[0], and add it back to "
+        f'query times), or enable float64: jax.config.update("jax_enable_x64", True)'
+    )
+
+
 def _check_shape(name, tree, n, shape_tree):
     leaves = jax.tree.leaves(tree)
     shapes = _shape_leaves(shape_tree)
@@ -606,7 +633,7 @@ def interpolate(
                 f"`periodic=True` wraps queries; it excludes extrapolate={extrapolate!r}"
             )
         extrapolate = "periodic"
-    times = as_arrays("times", times)
+    raw_times, times = times, as_arrays("times", times)
     if times.ndim != 1:
         raise ValueError(f"`times` must be 1-dimensional; got shape {times.shape}")
     n = times.shape[0]
@@ -649,6 +676,7 @@ def interpolate(
     dtype = jnp.result_type(*leaves, float)
     if not jnp.issubdtype(dtype, jnp.floating):
         dtype = jnp.result_type(float)
+    check_times_resolved("`times`", raw_times, dtype)
     times = times.astype(dtype)
     points = _as_float(points, dtype)
     derivatives = tuple(_as_float(d, dtype) for d in derivatives)

@@ -73,6 +73,27 @@ def test_integers_beyond_int32_without_x64_are_an_error():
             js.interpolate([1700000000000, 1700000001000], [[0.0], [1.0]], m=1)
 
 
+def test_unix_timestamps_without_x64_are_an_error():
+    """Without x64, times recorded as Unix seconds (TUM, EuRoC: about 1.4e9 s, where float32
+    resolves 128 s) collapse onto each other once cast: interpolate, estimate_derivatives and
+    fit refuse them and say why (fit used to return a spline of NaN). With x64 they work."""
+    t = 1403636580.0 + 0.005 * np.arange(4)
+    y = [[0.0], [1.0], [3.0], [2.0]]
+    calls = (
+        lambda: js.interpolate(t, y, m=1),
+        lambda: js.interpolate(list(t), y, m=1),
+        lambda: js.estimate_derivatives(t, y),
+        lambda: js.fit(t, y, knot_spacing=0.005),
+    )
+    message = r"knots 0 and 1 \(1403636580.0 and 1403636580.005\) are distinct, but float32"
+    with jax.enable_x64(False):
+        for call in calls:
+            with pytest.raises(ValueError, match=message):
+                call()
+    s = js.interpolate(t, y, js.estimate_derivatives(t, y)[0], m=2)
+    np.testing.assert_array_equal(np.asarray(s(jnp.asarray(t))), np.asarray(y))
+
+
 def test_eager_checks_see_only_the_real_knots():
     """The eager checks run on the frames padded to a size class (a power of two): the padding
     is never reported, and valid data next to it is accepted."""
