@@ -529,8 +529,11 @@ def check_times_resolved(name: str, raw, dtype) -> None:
     """Raise ValueError where concrete times ``raw`` (as the caller gave them) increase strictly
     but stop doing so once cast to ``dtype``: times recorded as Unix seconds (TUM, EuRoC:
     about 1.4e9 s) are 128 s apart in float32, so the knots of a 200 Hz recording collapse and
-    every value computed from them is NaN. ``name`` starts the message. Tracers and
-    non-numeric input pass (the later checks name them)."""
+    every value computed from them is NaN. ``name`` starts the message. JAX arrays (tracers
+    included) pass: the working dtype is never narrower than theirs. So does non-numeric
+    input (the later checks name it)."""
+    if isinstance(raw, jax.Array):
+        return
     try:
         host = np.asarray(raw, np.float64).reshape(-1)
     except (TypeError, ValueError, jax.errors.ConcretizationTypeError):
