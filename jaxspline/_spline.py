@@ -545,13 +545,13 @@ def check_times_resolved(name: str, raw, dtype) -> None:
     if not lost.any():
         return
     i = int(np.argmax(lost)) + 1
-    dtype_name = np.dtype(dtype).name
+    knots = f"knots {i - 1} and {i} ({float(host[i - 1])!r} and {float(host[i])!r})"
+    resolution = float(np.spacing(cast[i]))
     raise ValueError(
-        f"{name}: knots {i - 1} and {i} ({float(host[i - 1])!r} and {float(host[i])!r}) are "
-        f"distinct, but "
-        f"{dtype_name} cannot tell them apart: it resolves {float(np.spacing(cast[i])):.3g} at "
-        f"that magnitude. Subtract a time origin first (times - times[0], and add it back to "
-        f'query times), or enable float64: jax.config.update("jax_enable_x64", True)'
+        f"{name}: {knots} are distinct, but {np.dtype(dtype).name} cannot tell them apart: it "
+        f"resolves {resolution:.3g} at that magnitude. Subtract a time origin first "
+        f"(times - times[0], and add it back to query times), or enable float64: "
+        f'jax.config.update("jax_enable_x64", True)'
     )
 
 
