@@ -1,12 +1,23 @@
-"""Time jets: a spline point and its first K time derivatives in one Taylor-mode pass.
+"""Time jets: a spline point and its first K time derivatives, without nesting derivatives.
 
 A segment point is s(τ) = geodesic(l(τ), r(τ), φ(τ)) (jaxspline/_two_step.py), a composition
-of each manifold's exp, log and product formulas. Its time derivatives are propagated through
-those formulas as truncated Taylor series (``jax.experimental.jet``): every primitive maps the
-series of its inputs to the series of its output by its own closed-form rule (Leibniz for
-products, the recurrences of sin, cos, exp, arctan2, ...). The program therefore grows like K²
-in the order K, where nested forward mode (``jvp`` of ``jvp`` ...) grows like 2^K, and the
-reverse mode that tuning takes of it inherits the difference.
+of each manifold's exp, log and product formulas. Its jet takes two steps, as the formula does:
+
+1. The jets of the components l(τ) and r(τ). Where the manifold has them in closed form
+   (``Manifold.component_jet``: a 1-frame's component is a geodesic, on a Lie group
+   d^n l/dt^n = Ξ^n l, on a sphere l^(n+2) = −|v|² l^(n); R^d's Taylor polynomials of any
+   order), they cost K products of plain arrays. Otherwise (k-frames on curved manifolds)
+   they run through the component formula as in step 2.
+2. One Taylor-mode pass of the blend (:func:`~jaxspline._two_step.blend_point`) along those
+   jets: every primitive maps the truncated Taylor series of its inputs to the series of its
+   output by its own closed-form rule (Leibniz for products, the recurrences of sin, cos,
+   exp, arctan2, ...). The program therefore grows like K² in the order K at most, where
+   nested forward mode (``jvp`` of ``jvp`` ...) grows like 2^K, and the reverse mode that
+   tuning takes of it inherits the difference.
+
+The closed forms of step 1 take a third of the segment formula out of the Taylor arithmetic
+(two of its exponentials, with their sin/cos and Taylor branches): measured in
+benchmarks/README.md, "Closed-form component jets".
 
 Conventions
 -----------
@@ -63,7 +74,7 @@ from jax.experimental import jet as _jet
 
 from ._numerics import scale_rows, taylor_mode
 from ._series import taylor as _stacked_taylor
-from ._two_step import segment_point
+from ._two_step import blend_point, left_component, right_component, segment_point
 
 __all__ = [
     "segment_jet",
@@ -203,19 +214,47 @@ def segment_jet(manifold, phi, p0, d0, p1, d1, h, tau, order: int, arithmetic: s
     ``order`` >= 0 and the Taylor ``arithmetic`` (:func:`arithmetic`; how the batch is laid
     out: :func:`_batched_jet`).
     Returns a list of K + 1 pytrees shaped like a batch of points, ``(B, *point_shape)``.
+
+    The two steps of the segment formula take two passes: the jets in τ of the components
+    l(τ) and r(τ) (:func:`_component_jet`: closed form where the manifold has one), then ONE
+    Taylor pass of the blend :func:`~jaxspline._two_step.blend_point` along them.
     """
-
-    def point(frame, x):
-        return segment_point(manifold, phi, *frame, x)
-
-    frames = (p0, d0, p1, d1, h)
     if order == 0:
-        return [jax.vmap(point)(frames, tau)]
+        return [jax.vmap(lambda *a: segment_point(manifold, phi, *a))(p0, d0, p1, d1, h, tau)]
     how = _arithmetic_of(manifold, arithmetic)
-    primal, series = _batched_jet(point, frames, (tau,), (_series(tau, order),), how)
+    left = _component_jet(manifold, "left", p0, d0, h, tau, order, how)
+    right = _component_jet(manifold, "right", p1, d1, h, tau, order, how)
+    primal, series = _batched_jet(
+        lambda _, lv, rv, x: blend_point(manifold, phi, lv, rv, x),
+        (),
+        (left[0], right[0], tau),
+        (left[1:], right[1:], _series(tau, order)),
+        how,
+    )
     inv_h = 1.0 / h
     scaled = [scale_rows(term, inv_h**j) for j, term in enumerate(series, start=1)]
     return [primal, *scaled]
+
+
+def _component_jet(manifold, side: str, p, d, h, tau, order: int, how: str) -> list:
+    """[c, dc/dτ, ..., d^K c/dτ^K] at a batch of queries of the ``side`` ("left" or
+    "right") component (:func:`~jaxspline._two_step.left_component`, ``right_component``):
+    ``manifold.component_jet`` in real time, dt = τ h or (τ − 1) h so that d/dτ = h d/dt,
+    where the manifold has a closed form for these frames (1-frames everywhere, k-frames in
+    R^d), else the Taylor arithmetic ``how`` through the component formula."""
+    component = left_component if side == "left" else right_component
+    dt = tau * h if side == "left" else (tau - 1.0) * h  # the components' real time
+    closed = jax.vmap(lambda *a: manifold.component_jet(*a, order))(p, d, dt)
+    if closed is not None:
+        return [closed[0], *(scale_rows(term, h**j) for j, term in enumerate(closed[1:], 1))]
+    primal, series = _batched_jet(
+        lambda frame, x: component(manifold, *frame, x),
+        (p, d, h),
+        (tau,),
+        (_series(tau, order),),
+        how,
+    )
+    return [primal, *series]
 
 
 def covariant_derivatives(manifold, jet: list, order: int, arithmetic: str = "jet") -> list:

@@ -345,8 +345,9 @@ class Spline:
         return self._jet(t, order)[order]
 
     def _jet(self, t, order):
-        """[s, s', ..., s^(order)] at ``t`` on a non-Euclidean manifold: one Taylor-mode pass
-        per query through the row formulas (jaxspline/_jets.py). Each entry has the shape of
+        """[s, s', ..., s^(order)] at ``t`` on a non-Euclidean manifold: the components' jets
+        and one Taylor-mode pass of the blend per query, on the row formulas
+        (jaxspline/_jets.py). Each entry has the shape of
         ``self(t)``; with ``extrapolate="clamp"`` the derivatives are zero outside the knots."""
         shape = t.shape
         tf = t.reshape(-1)

@@ -35,7 +35,13 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-__all__ = ["segment_point", "segment_columns", "left_component", "right_component"]
+__all__ = [
+    "segment_point",
+    "segment_columns",
+    "blend_point",
+    "left_component",
+    "right_component",
+]
 
 
 def left_component(manifold, p0, d0, h, tau):
@@ -61,6 +67,14 @@ def segment_point(manifold, phi, p0, d0, p1, d1, h, tau):
     """
     left = left_component(manifold, p0, d0, h, tau)
     right = right_component(manifold, p1, d1, h, tau)
+    return blend_point(manifold, phi, left, right, tau)
+
+
+def blend_point(manifold, phi, left, right, tau):
+    """Step 2 for one query: s(τ) = geodesic(l, r, φ(τ)), evaluated from the nearer end
+    (module docstring), given the component values ``left`` = l(τ) and ``right`` = r(τ)
+    (single points) and the scalar τ. The time jets (jaxspline/_jets.py) propagate the
+    components' derivatives through it."""
     far, start, end, w = _from_nearer_end(phi, left, right, tau)
     out = manifold.geodesic(start, end, w)
     return _select(far, manifold.nearest_representative(out, left), out)

@@ -29,7 +29,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import MANIFOLDS, assert_close, random_spline
+from helpers import MANIFOLDS, assert_close, random_frames, random_spline
 
 import jaxspline as js
 from jaxspline import _jets
@@ -41,20 +41,25 @@ jax.config.update("jax_enable_x64", True)
 NAMES = ["SO3", "SO3_quat_body", "SO4", "SE3", "S2", "SO3xR3"]
 
 
-def _nested(s, t, order):
-    """[s, s', ..., s^(order)] by nested jvp of the row layout (every level keeps the lower)."""
+def _nested_derivatives(f, x, order):
+    """[f(x), f'(x), ..., f^(order)(x)] by nested jvp (every level keeps the lower)."""
 
-    def lift(f):
-        def g(x):
-            primal, tangent = jax.jvp(f, (x,), (jnp.ones_like(x),))
+    def lift(g):
+        def lifted(y):
+            primal, tangent = jax.jvp(g, (y,), (jnp.ones_like(y),))
             return (*primal, tangent[-1])
 
-        return g
+        return lifted
 
-    f = lambda x: (s(x, layout="rows"),)  # noqa: E731
+    g = lambda y: (f(y),)  # noqa: E731
     for _ in range(order):
-        f = lift(f)
-    return list(f(t))
+        g = lift(g)
+    return list(g(x))
+
+
+def _nested(s, t, order):
+    """[s, s', ..., s^(order)] by nested jvp of the row layout."""
+    return _nested_derivatives(lambda x: s(x, layout="rows"), t, order)
 
 
 @functools.partial(jax.jit, static_argnums=2)
@@ -110,6 +115,54 @@ def test_jets_at_edge_inputs(case):
     jets, ref = _jets_and_reference(s, _queries(s))
     for a, b in zip(jets, ref, strict=True):
         assert_close(a, b, 1e-12)
+
+
+# --- closed-form component jets ----------------------------------------------------------------
+
+#: The manifolds whose components have closed-form jets (``Manifold.component_jet``), with the
+#: frame order k: 1-frames everywhere, k-frames in R^d.
+COMPONENT_CASES = [(name, 1) for name in ("SO3", "SO3_body", "SO3_quat", "SO4", "SE3_body", "S2")]
+COMPONENT_CASES += [("SE3", 1), ("SO3xR3", 1), ("R3", 3)]
+
+
+@functools.partial(jax.jit, static_argnums=(0, 4))
+def _component_jets(man, p, d, dt, order):
+    """``man.component_jet`` and, as the reference, nested jvp in dt of ``man.component``, at
+    a batch of (point, frame, dt)."""
+
+    def nested(a, b, x):
+        return _nested_derivatives(lambda y: man.component(a, b, y), x, order)
+
+    closed = jax.vmap(lambda a, b, x: man.component_jet(a, b, x, order))(p, d, dt)
+    return closed, jax.vmap(nested)(p, d, dt)
+
+
+@pytest.mark.parametrize(("name", "k"), COMPONENT_CASES)
+def test_component_jets_match_nested_forward_mode(name, k):
+    """The closed forms of Manifold.component_jet (Lie groups: d^n l/dt^n = Ξ^n l; spheres: the
+    great circle's l^(n+2) = −|v|² l^(n); R^d: the shifted Taylor polynomial) equal nested
+    forward mode of the component formula, orders 0–4, to 1e-12 relative to max(1, |ref|),
+    at random frames and times of either sign, a zero velocity and a component that turns
+    ~10 times."""
+    man = MANIFOLDS[name]
+    _, p, d = random_frames(man, 11, n=6, k=k)
+    d = jax.tree.map(lambda x: x.at[1].set(0.0), d)  # frame 1: zero velocity
+    d = jax.tree.map(lambda x: x.at[2].multiply(40.0), d)  # frame 2: |v| ~ 30, ~10 turns at dt 2
+    dt = jnp.array([0.0, 0.8, 2.0, -0.45, 1e-9, -1.3])
+    closed, ref = _component_jets(man, p, d, dt, 4)
+    for n, (a, b) in enumerate(zip(closed, ref, strict=True)):
+        assert_close(a, b, 1e-12), n
+
+
+def test_component_jets_of_higher_frames_fall_back_to_the_series():
+    """k-frames (k >= 2) on Lie groups and spheres have no closed form: ``component_jet`` is
+    None there and the jets take the Taylor arithmetic (their accuracy: test_kframes.py)."""
+    for name in ("SO3", "SE3", "S2", "SO3xR3"):
+        man = MANIFOLDS[name]
+        _, p, d = random_frames(man, 12, n=1, k=2)
+        one = jax.tree.map(lambda x: x[0], (p, d))
+        assert man.component_jet(*one, 0.3, 2) is None, name
+        assert man.component_jet(one[0], one[1][:1], 0.3, 2) is not None, name
 
 
 # --- covariant derivatives against their closed forms ----------------------------------------

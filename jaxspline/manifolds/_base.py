@@ -133,6 +133,15 @@ class Manifold(abc.ABC):
             )
         return self.exp(p, dt * derivatives[0])
 
+    def component_jet(self, p: Array, derivatives: tuple, dt: Array, order: int):
+        """The component and its first K = ``order`` derivatives in dt, in closed form:
+        ``[c, dc/dt, ..., d^K c/dt^K]`` of c(dt) = :meth:`component` ``(p, derivatives, dt)``,
+        each an ambient array shaped like a point (one point; dt a scalar). ``None`` (the
+        default) where the manifold has no closed form for these frames: the time jets then
+        run the Taylor arithmetic through :meth:`component` (jaxspline/_jets.py)."""
+        del p, derivatives, dt, order
+        return None
+
     #: True when every primitive of the single-point formulas has a Taylor-mode rule
     #: (``jax.experimental.jet``), so time jets take one pass (jaxspline/_jets.py). False:
     #: the jets fall back to nested forward mode (same values; programs grow like 2^K).

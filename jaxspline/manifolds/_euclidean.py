@@ -73,6 +73,16 @@ class Euclidean(Manifold):
             out = (out + derivatives[j - 1] / math.factorial(j)) * dt
         return p + out
 
+    def component_jet(self, p, derivatives, dt, order):
+        """d^n c/dt^n = Σ_{j>=n} p^(j) dt^(j−n)/(j−n)! (p^(0) = p): the Taylor polynomial of
+        the frame shifted by n orders, so :meth:`component` of it; zero above k."""
+        jet = (p, *derivatives)
+        zero = jnp.zeros_like(p)
+        return [
+            self.component(jet[n], jet[n + 1 :], dt) if n < len(jet) else zero
+            for n in range(order + 1)
+        ]
+
     # --- columns: every formula above is elementwise, so it runs on each coordinate column
     coordinatewise: ClassVar[bool] = True
 

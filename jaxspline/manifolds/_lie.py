@@ -192,6 +192,18 @@ class MatrixLieGroup(Manifold):
         """
         return self.exp(p, self.algebra_argument(derivatives, dt))
 
+    def component_jet(self, p, derivatives, dt, order):
+        """For a 1-frame, the one-parameter subgroup translate l(dt) = E(dt ξ) p (body:
+        p E(dt ξ)) and its derivatives d^n l/dt^n = Ξ^n l (body: l Ξ^n), Ξ = hat(ξ): E(dt ξ)
+        commutes with Ξ, so each derivative is :meth:`to_ambient` with ξ of the one before
+        (``compose`` is bilinear). ``None`` for k >= 2 (A(dt) is not a line in the algebra)."""
+        if len(derivatives) != 1:
+            return None
+        out = [self.component(p, derivatives, dt)]
+        for _ in range(order):
+            out.append(self.to_ambient(out[-1], derivatives[0]))
+        return out
+
     def from_normal_coordinates(self, a):
         """Frame data (ξ, ξ', ξ'') from the derivatives (ċ, c̈, c⃛) at the knot of the log
         coordinates c(t) of s(t) = E(c(t)) p (body: p E(c(t))). The velocity is

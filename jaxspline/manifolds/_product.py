@@ -141,6 +141,18 @@ class Product(Manifold):
             for i, (f, pi) in enumerate(zip(self.factors, p, strict=True))
         )
 
+    def component_jet(self, p, derivatives, dt, order):
+        """Factorwise closed-form component jets, as a list over orders of tuples over
+        factors; ``None`` unless every factor has one for its frames."""
+        p = self._check(p, "p")
+        jets = [
+            f.component_jet(pi, tuple(d[i] for d in derivatives), dt, order)
+            for i, (f, pi) in enumerate(zip(self.factors, p, strict=True))
+        ]
+        if any(j is None for j in jets):
+            return None
+        return [tuple(j[n] for j in jets) for n in range(order + 1)]
+
     # --- columns: factor by factor (a tuple with one entry of columns per factor) ----------
     def to_columns(self, points):
         return self._map("to_columns", self._check(points, "points"))

@@ -252,6 +252,20 @@ class Sphere(Manifold):
         cols = self.component_columns(unstack(p), tuple(unstack(x) for x in derivatives), dt)
         return jnp.stack(cols, axis=-1)
 
+    def component_jet(self, p, derivatives, dt, order):
+        """For a 1-frame, the great circle l(dt) = cos(θ) p + (sin θ/|v|) v, θ = dt |v|
+        (eq. 32), and its derivatives: l' = cos(θ) v − |v|² (sin θ/|v|) p, then
+        l^(n+2) = −|v|² l^(n) (a great circle at speed |v|). ``None`` for k >= 2."""
+        if len(derivatives) != 1:
+            return None
+        v = derivatives[0]
+        speed2 = jnp.dot(v, v)
+        cos, sinc = cos_sinc_sqrt(dt * dt * speed2)
+        out = [self.component(p, derivatives, dt), cos * v - (speed2 * dt * sinc) * p]
+        for n in range(2, order + 1):
+            out.append(-speed2 * out[n - 2])
+        return out[: order + 1]
+
     def ambient_jet(self, p, derivatives):
         """:meth:`ambient_jet_columns` for one point: (x_1, ..., x_K), each (d+1,) — what
         ``spline.derivative(t_i, n)`` reports at a knot with these data (n <= K)."""
