@@ -144,7 +144,7 @@ def _tree_jet(fun, primals: tuple, series: tuple, arithmetic: str = "jet"):
         return flat
 
     run = _stacked_taylor if arithmetic == "stacked" else _jet.jet
-    with taylor_mode():
+    with taylor_mode(arithmetic):
         out, out_series = run(flat_fun, tuple(leaves), tuple(leaf_series))
     t = out_tree[0]
     return (

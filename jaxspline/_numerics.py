@@ -19,6 +19,8 @@ import functools
 
 import jax
 import jax.numpy as jnp
+from jax.extend.core import Primitive
+from jax.interpreters import ad, batching, mlir
 
 __all__ = [
     "where_rows",
@@ -88,12 +90,56 @@ def _horner(x, coefficients):
     return out
 
 
-def _series(small, x2, coefficients):
-    """The Taylor branch, fed 0 where it is not selected (the second half of the double
-    ``where``): at a large θ² the polynomial overflows (float32 beyond θ ~ 4e4: a component
-    rotating for a long segment), and the zero cotangent that ``where`` sends to
+# --- the Taylor branches as one primitive -----------------------------------------------------
+# Written as Horner's rule, a Taylor branch of degree D costs D products of series in the
+# stacked Taylor arithmetic (jaxspline/_series.py), and 3D more in the reverse mode that tuning
+# takes of it. As one primitive it is a univariate function there: its derivatives are
+# polynomials of the order-0 value, composed with the powers of its argument's series (K − 1
+# products at order K, shared by the branches on the same argument). Everywhere else (plain
+# evaluation, jvp, vmap, lowering, ``jax.experimental.jet``) it is Horner's rule.
+taylor_polynomial_p = Primitive("jaxspline_taylor_polynomial")
+
+
+def _derivative_coefficients(coefficients):
+    return tuple(i * c for i, c in enumerate(coefficients) if i > 0) or (0.0,)
+
+
+def _taylor_polynomial_impl(x, *, coefficients):
+    return _horner(x, coefficients)
+
+
+taylor_polynomial_p.def_impl(_taylor_polynomial_impl)
+taylor_polynomial_p.def_abstract_eval(lambda x, *, coefficients: x)
+mlir.register_lowering(
+    taylor_polynomial_p, mlir.lower_fun(_taylor_polynomial_impl, multiple_results=False)
+)
+batching.defvectorized(taylor_polynomial_p)
+ad.defjvp(
+    taylor_polynomial_p,
+    lambda g, x, *, coefficients: (
+        g * taylor_polynomial_p.bind(x, coefficients=_derivative_coefficients(coefficients))
+    ),
+)
+
+
+def _taylor_polynomial(x, coefficients):
+    """Σ_i c_i x^i: the primitive in the stacked Taylor arithmetic, else Horner's rule."""
+    if _TAYLOR_MODE.get() == "stacked":
+        return taylor_polynomial_p.bind(x, coefficients=tuple(float(c) for c in coefficients))
+    return _horner(x, coefficients)
+
+
+def _taylor_argument(small, x2):
+    """The argument of a Taylor branch, 0 where it is not selected (the second half of the
+    double ``where``): at a large θ² the polynomial overflows (float32 beyond θ ~ 4e4: a
+    component rotating for a long segment), and the zero cotangent that ``where`` sends to
     the unselected branch times that inf is a NaN gradient."""
-    return _horner(jnp.where(small, x2, 0.0), coefficients)
+    return jnp.where(small, x2, 0.0)
+
+
+def _series(small, x2, coefficients):
+    """The Taylor branch Σ_i c_i x2^i where ``small`` (:func:`_taylor_argument`)."""
+    return _taylor_polynomial(_taylor_argument(small, x2), coefficients)
 
 
 # --- vectorisable sin/cos and atan ------------------------------------------------------------
@@ -234,14 +280,16 @@ def _atan_sorted(y, x):
 # Taylor mode (jax.experimental.jet) does not process custom_jvp rules (it leaks tracers
 # through them), so while a function is traced for jet the kernels give way to jnp.sin,
 # jnp.cos and jnp.arctan2, which jet expands with its own rules (jaxspline/_jets.py sets this).
-_TAYLOR_MODE = contextvars.ContextVar("jaxspline_taylor_mode", default=False)
+_TAYLOR_MODE = contextvars.ContextVar("jaxspline_taylor_mode", default=None)
 
 
 @contextlib.contextmanager
-def taylor_mode():
-    """Trace the formulas for ``jax.experimental.jet``: :func:`sincos` uses ``jnp.sin`` and
-    ``jnp.cos`` and the arctangent ``jnp.arctan2`` (no custom_jvp) inside this context."""
-    token = _TAYLOR_MODE.set(True)
+def taylor_mode(arithmetic: str = "jet"):
+    """Trace the formulas for a Taylor ``arithmetic`` (``"jet"``: ``jax.experimental.jet``,
+    ``"stacked"``: jaxspline/_series.py): :func:`sincos` uses ``jnp.sin`` and ``jnp.cos`` and
+    the arctangent ``jnp.arctan2`` (no custom_jvp) inside this context, and for
+    ``"stacked"`` the Taylor branches are one primitive each (``taylor_polynomial_p``)."""
+    token = _TAYLOR_MODE.set(arithmetic)
     try:
         yield
     finally:
@@ -269,9 +317,10 @@ def cos_sinc_sqrt(x2):
     small = x2 < eps_sq(x2, "cancel")
     root = jnp.sqrt(jnp.where(small, 1.0, x2))
     sin, cos = sincos(root)
+    x = _taylor_argument(small, x2)  # one argument: the two branches share its powers
     return (
-        jnp.where(small, _series(small, x2, _COS_SERIES), cos),
-        jnp.where(small, _series(small, x2, _SINC_SERIES), sin / root),
+        jnp.where(small, _taylor_polynomial(x, _COS_SERIES), cos),
+        jnp.where(small, _taylor_polynomial(x, _SINC_SERIES), sin / root),
     )
 
 

@@ -10,9 +10,10 @@ function's jaxpr then becomes a few array operations whatever the order K:
 * products (mul, dot_general) are Cauchy products (ab)_n = Σ_{i+j=n} a_i b_j: one outer
   product of the two stacks and one matrix product with the constant 0/1 matrix [i + j = n],
   whose rows are every batch element at once (a plain GEMM);
-* a univariate function f (sin, cos, exp, log, sqrt, rsqrt, 1/x) of a series x = x_0 + δ is
-  Σ_n f^(n)(x_0)/n! δ^n: the powers δ^n (K − 1 Cauchy products) and one weighted sum with the
-  closed-form coefficients f^(n)(x_0)/n!;
+* a univariate function f (sin, cos, exp, log, sqrt, rsqrt, 1/x, and the polynomials of the
+  Taylor branches, ``taylor_polynomial_p``) of a series x = x_0 + δ is Σ_n f^(n)(x_0)/n! δ^n:
+  the powers δ^n (K − 1 Cauchy products) and one weighted sum with the closed-form
+  coefficients f^(n)(x_0)/n!;
 * atan2(y, x) integrates θ' = (x y' − y x') / (x² + y²), one order below;
 * comparisons, rounding and integer arithmetic act on the order-0 terms (their derivatives
   vanish), so ``where`` branches select whole series.
@@ -161,6 +162,21 @@ def _univariate(name, x: _Series, order):
     if name == "rsqrt":
         return _compose_relative(x, lax.rsqrt(x0), _binomials(-0.5, order))
     raise NotImplementedError(name)
+
+
+def _polynomial(x: _Series, coefficients, order):
+    """p(x) = Σ_i c_i x^i (``taylor_polynomial_p``, a Taylor branch of jaxspline/_numerics.py):
+    Σ_n a_n δ^n with a_n = p^(n)(x_0)/n! = Σ_{i>=n} C(i, n) c_i x_0^(i−n), by Horner's rule on
+    the order-0 values, so the only products of series are the powers of δ."""
+    x0 = x.coeffs[..., 0]
+    terms = []
+    for n in range(order + 1):
+        shifted = [math.comb(i, n) * c for i, c in enumerate(coefficients) if i >= n]
+        a = jnp.zeros_like(x0)
+        for c in reversed(shifted):
+            a = a * x0 + c
+        terms.append(a)
+    return _compose(x, terms)
 
 
 def _reciprocal(x: _Series):
@@ -427,6 +443,9 @@ def _apply(eqn, args, order):
     if name in _UNIVARIATE:
         (x,) = args
         return _Series(_univariate(name, x, order))
+    if name == "jaxspline_taylor_polynomial":
+        (x,) = args
+        return _Series(_polynomial(x, params["coefficients"], order))
     if name == "integer_pow":
         (x,) = args
         return _Series(_integer_pow(x, params["y"]))

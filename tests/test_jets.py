@@ -331,3 +331,32 @@ def test_stacked_series_rules_equal_jet():
     for a, b in zip(got, want, strict=True):
         for x, y in zip(a, b, strict=True):
             assert_close(x, y, 1e-12)
+
+
+def test_taylor_branch_primitive():
+    """The Taylor branches' primitive (``taylor_polynomial_p``, jaxspline/_numerics.py): its
+    stacked-series rule equals ``jax.experimental.jet`` of Horner's rule, orders 1–4, at 0,
+    inside the branch and beyond it, to 1e-12 relative; outside the stacked arithmetic it is
+    Horner's rule under jit and vmap (1e-15) and in second derivatives (1e-13)."""
+    from jax.experimental import jet
+
+    from jaxspline._numerics import _SINC_SERIES, _horner, taylor_polynomial_p
+    from jaxspline._series import taylor
+
+    def prim(x):
+        return taylor_polynomial_p.bind(x, coefficients=_SINC_SERIES)
+
+    def horner(x):
+        return _horner(x, _SINC_SERIES)
+
+    series = [1.0, 0.3, -0.2, 0.1]
+    for x0 in (0.0, 3e-5, 0.7):
+        want0, want = jet.jet(horner, (x0,), (series,))
+        (got0,), (got,) = taylor(lambda x: [prim(x)], (x0,), (series,))
+        assert_close(got0, want0, 1e-12)
+        for a, b in zip(got, want, strict=True):
+            assert_close(a, b, 1e-12)
+    x = jnp.linspace(0.0, 2.0, 5)
+    assert_close(jax.jit(jax.vmap(prim))(x), horner(x), 1e-15)
+    second = [jax.grad(jax.grad(f))(0.3) for f in (prim, horner)]
+    assert_close(second[0], second[1], 1e-13)
