@@ -194,9 +194,11 @@ class MatrixLieGroup(Manifold):
 
     def component_jet(self, p, derivatives, dt, order):
         """For a 1-frame, the one-parameter subgroup translate l(dt) = E(dt ξ) p (body:
-        p E(dt ξ)) and its derivatives d^n l/dt^n = Ξ^n l (body: l Ξ^n), Ξ = hat(ξ): E(dt ξ)
-        commutes with Ξ, so each derivative is :meth:`to_ambient` with ξ of the one before
-        (``compose`` is bilinear). ``None`` for k >= 2 (A(dt) is not a line in the algebra)."""
+        p E(dt ξ)) and its derivatives d^n l/dt^n = Ξ^n l (body: l Ξ^n), with
+        Ξ = ``algebra_to_ambient(ξ)`` (hat(ξ) for matrix points, (0, ξ/2) for quaternions) and
+        the products by ``compose``: E(dt ξ) commutes with Ξ, so each derivative is
+        :meth:`to_ambient` with ξ of the one before (``compose`` is bilinear). ``None`` for
+        k >= 2 (A(dt) is not a line in the algebra)."""
         if len(derivatives) != 1:
             return None
         out = [self.component(p, derivatives, dt)]
