@@ -13,6 +13,8 @@ generated code is measured in benchmarks/), so the session compiles cheaply and 
   option, 19 / 18 / 9 s with both. An option already in ``XLA_FLAGS`` is left as it is, so
   ``XLA_FLAGS=--xla_backend_optimization_level=2 pytest ...`` runs the suite optimised.
 * One persistent XLA compilation cache per test session (:func:`pytest_configure`).
+* A worker keeps what it compiled from one test module to the next, until it holds many
+  memory mappings (:func:`_release_compiled_programs`).
 """
 
 import os
@@ -39,7 +41,8 @@ _CACHE_MIN_COMPILE_S = "0.2"
 def pytest_configure(config):
     """One persistent XLA compilation cache per test session, empty at its start.
 
-    Each test module drops JAX's in-memory caches when it ends (below); the two xdist workers,
+    A worker drops JAX's in-memory caches between modules when it holds many compiled
+    programs (below); the two xdist workers,
     the notebook kernels and the subprocesses of the CLI, sharding and benchmark tests each
     compile for themselves, and many of their programs are the same (a manifold's evaluation,
     a tune's loop). The session's controller makes a fresh directory and passes it on through
@@ -83,11 +86,36 @@ settings.register_profile(
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 
+#: A worker drops JAX's compilation caches after a test module once its process holds more
+#: memory mappings than this: a quarter of Linux's default ``vm.max_map_count`` (65530).
+MAX_MAPPINGS = 16384
+
+
+def _mappings() -> int | None:
+    """The number of memory mappings of this process (Linux), None where it cannot be read."""
+    try:
+        with open("/proc/self/maps", "rb") as maps:
+            return sum(1 for _ in maps)
+    except OSError:
+        return None
+
+
 @pytest.fixture(autouse=True, scope="module")
 def _release_compiled_programs():
-    """Drop JAX's compilation caches after each test module: every compiled XLA:CPU program
-    holds memory mappings, and a worker that has compiled a few thousand of them hits the
-    kernel's map-count limit ("LLVM compilation error: Cannot allocate memory" or an abort
-    inside the compiler). Modules share few programs, so little is recompiled."""
+    """Drop JAX's compilation caches after a test module when the process holds more than
+    :data:`MAX_MAPPINGS` memory mappings (always where they cannot be counted). Every
+    compiled XLA:CPU program holds mappings (about three for an eager operation, more for a
+    large program), and a worker that has compiled a few thousand of them hits the kernel's
+    map-count limit ("LLVM compilation error: Cannot allocate memory" or an abort inside the
+    compiler). Until then the modules share what they compiled: the eager operations
+    (``multiply``, ``add``, ... on the same shapes) and the evaluations of the same
+    manifolds, which a worker compiled again in every module when the caches were dropped
+    after each one."""
     yield
-    jax.clear_caches()
+    count = _mappings()
+    if count is None or count > MAX_MAPPINGS:
+        jax.clear_caches()
+    log = os.environ.get("JAXSPLINE_MAPPINGS_LOG")
+    if log:  # a measurement aid: the count after each module, and whether it dropped
+        with open(log, "a") as out:
+            out.write(f"{os.getpid()} {count} {_mappings()}\n")
