@@ -439,6 +439,11 @@ C = {
 }
 
 
+#: The report's two value keys (``spline(t)``, the rows at its 13 queries, and the column
+#: layout) and the suffix of their checks' names.
+VALUE_LAYOUTS = {"value": "", "value_columns": " (columns)"}
+
+
 #: Known non-finite outputs, (manifold, dtype) -> [(function, case)]: none. The SE3 float32
 #: defect listed here until 2026-12-16 (h = 1e6: NaN gradients of a loss of velocities, tune
 #: status 3) went with the nested forward mode the time derivatives used (issue 12); the
@@ -549,8 +554,7 @@ def test_edge_matrix(name, dtype, request):
 
     # 3. interpolation conditions at the knots (ends included), each with the κ and sizes of
     # the segment it is evaluated on (SEGMENT)
-    for key in ("value", "value_columns"):
-        suffix = "" if key == "value" else " (columns)"
+    for key, suffix in VALUE_LAYOUTS.items():
         knot_vals = _rotations(name, _tmap(lambda a: a[:, :4], out[key]))
         want = _rotations(name, points)
         bound(
@@ -573,13 +577,12 @@ def test_edge_matrix(name, dtype, request):
     )
 
     # 4. on the manifold
-    for key in ("value", "value_columns"):
+    for key, suffix in VALUE_LAYOUTS.items():
         err = np.asarray(
             jax.vmap(jax.vmap(man.point_error))(
                 _tmap(lambda a: jnp.asarray(a, jnp.float64), out[key])
             )
         )
-        suffix = "" if key == "value" else " (columns)"
         bound("on manifold" + suffix, _ratio(err, eps, kappa, 1.0), C["on_manifold"])
 
     # 5. accuracy: float64 against mpmath (scale 1 + the largest reference entry on the
@@ -587,10 +590,10 @@ def test_edge_matrix(name, dtype, request):
     if dtype == "float64":
         mpv = _tmap(np.nan_to_num, reference_values(name, data, cut_segments(name, dtype, names)))
         size = np.max(np.stack([np.abs(x).reshape(n, 3, -1).max(-1) for x in _leaves(mpv)]), 0)
-        for key in ("value", "value_columns"):
+        for key, suffix in VALUE_LAYOUTS.items():
             inner = _rotations(name, _tmap(lambda a: a[:, 4:], out[key]))
             bound(
-                "values vs mpmath" + ("" if key == "value" else " (columns)"),
+                "values vs mpmath" + suffix,
                 _ratio(
                     _query_err(inner, mpv, n), eps, kappa[:, 4:], 1.0 + np.repeat(size, 3, axis=1)
                 ),
