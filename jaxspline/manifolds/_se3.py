@@ -195,9 +195,7 @@ class SE3(MatrixLieGroup):
         return (*cross_columns(w1, w2), *(p - q for p, q in zip(a, b, strict=True)))
 
     def bracket(self, x, y):
-        cols = self.bracket_columns(
-            tuple(x[..., i] for i in range(6)), tuple(y[..., i] for i in range(6))
-        )
+        cols = self.bracket_columns(unstack(x), unstack(y))
         return jnp.stack(cols, axis=-1)
 
     def project_algebra(self, a):

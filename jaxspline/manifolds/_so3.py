@@ -34,6 +34,7 @@ import dataclasses
 
 import jax
 import jax.numpy as jnp
+from jax import lax
 
 from .._numerics import (
     atan2_sqrt_ratio,
@@ -57,6 +58,7 @@ __all__ = [
     "quaternion_to_matrix",
     "matrix_to_quaternion",
     "unstack",
+    "unstack_matrix",
     "qmul_columns",
     "qconj_columns",
     "qexp_columns",
@@ -73,7 +75,7 @@ _REPRESENTATIONS = ("matrix", "quaternion")
 # --- so(3) ------------------------------------------------------------------------------------
 def hat3(omega: Array) -> Array:
     """(..., 3) -> (..., 3, 3): the skew matrix with hat(ω) x = ω × x."""
-    w1, w2, w3 = omega[..., 0], omega[..., 1], omega[..., 2]
+    w1, w2, w3 = unstack(omega)
     z = jnp.zeros_like(w1)
     return jnp.stack(
         [
@@ -88,13 +90,15 @@ def hat3(omega: Array) -> Array:
 def vee3(x: Array) -> Array:
     """(..., 3, 3) -> (..., 3): inverse of :func:`hat3` on skew matrices (reads the lower
     triangle: ω = (X₂₁, X₀₂, X₁₀))."""
-    return jnp.stack([x[..., 2, 1], x[..., 0, 2], x[..., 1, 0]], axis=-1)
+    x = unstack_matrix(x)
+    return jnp.stack([x[2][1], x[0][2], x[1][0]], axis=-1)
 
 
 def _skew_vee3(a: Array) -> Array:
     """vee of the skew part (a − aᵀ)/2: the Frobenius-orthogonal projection onto so(3)."""
+    a = unstack_matrix(a)
     return 0.5 * jnp.stack(
-        [a[..., 2, 1] - a[..., 1, 2], a[..., 0, 2] - a[..., 2, 0], a[..., 1, 0] - a[..., 0, 1]],
+        [a[2][1] - a[1][2], a[0][2] - a[2][0], a[1][0] - a[0][1]],
         axis=-1,
     )
 
@@ -132,9 +136,19 @@ def so3_log(r: Array) -> Array:
 # batch of quaternions, the components of a batch of vectors), so that it runs unchanged on
 # scalars (one point) and on 1-D columns (the batched evaluation layer). The array functions
 # below unstack their trailing axis, call the column formula and stack the result.
-def unstack(x: Array) -> tuple:
-    """(..., c) -> a tuple of c arrays (...): the columns of the trailing axis."""
-    return tuple(x[..., i] for i in range(x.shape[-1]))
+def unstack(x: Array, axis: int = -1) -> tuple:
+    """(..., c) -> a tuple of c arrays (...): the columns of the trailing axis (or of
+    ``axis``). One ``split``, not c slices: its transpose in the reverse mode is one
+    concatenate, where each slice's is a pad of the whole array (measured: the gradient of
+    the SO3 quaternion acceleration energy compiles in 3.0 s instead of 3.8 s)."""
+    x = jnp.asarray(x)
+    axis = axis % x.ndim
+    return tuple(lax.squeeze(c, (axis,)) for c in lax.split(x, (1,) * x.shape[axis], axis=axis))
+
+
+def unstack_matrix(x: Array) -> tuple:
+    """(..., r, c) -> its entries as rows of columns (a tuple of r tuples of c arrays (...))."""
+    return tuple(unstack(row) for row in unstack(x, -2))
 
 
 def qmul_columns(a: tuple, b: tuple) -> tuple:
@@ -262,9 +276,7 @@ def matrix_to_quaternion(r: Array) -> Array:
     angle π). For a matrix that is not exactly orthogonal the result is still a unit
     quaternion (a nearby rotation).
     """
-    r00, r01, r02 = r[..., 0, 0], r[..., 0, 1], r[..., 0, 2]
-    r10, r11, r12 = r[..., 1, 0], r[..., 1, 1], r[..., 1, 2]
-    r20, r21, r22 = r[..., 2, 0], r[..., 2, 1], r[..., 2, 2]
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = unstack_matrix(r)
     tr = r00 + r11 + r22
     candidates = jnp.stack(
         [

@@ -46,7 +46,7 @@ from .._compile import jit
 from .._numerics import safe_atan2_angle
 from ._base import Array
 from ._lie import MatrixLieGroup, matmul, nearest_rotation, rotation_error
-from ._so3 import so3_exp, so3_log, stack_matrix, unstack
+from ._so3 import so3_exp, so3_log, stack_matrix, unstack, unstack_matrix
 from ._so4 import (
     matrix_pair_columns,
     pair_bracket_columns,
@@ -131,8 +131,7 @@ def expm_skew(a: Array) -> Array:
 
 def _rows(g: Array) -> tuple:
     """(..., d, d) -> its entries as rows of columns (a tuple of d tuples of d arrays)."""
-    d = g.shape[-1]
-    return tuple(tuple(g[..., i, j] for j in range(d)) for i in range(d))
+    return unstack_matrix(g)
 
 
 @functools.partial(jit, static_argnames=("return_margin",))
