@@ -41,6 +41,8 @@ from jaxspline.manifolds._so3 import (
     quaternion_to_matrix,
     so3_exp,
     so3_log,
+    unstack,
+    unstack_matrix,
 )
 from jaxspline.manifolds._son import _regularizer, log_orthogonal, skew_pairs
 
@@ -674,6 +676,27 @@ def test_taylor_switches_against_mpmath_float64():
             for lo in (2, 6, 10):
                 jump = (out[lo + 1] - out[lo]) - (want[lo + 1] - want[lo])
                 assert np.abs(jump).max() <= bound * eps * size[lo], (name, label, lo)
+
+
+# --- columns of a point: one split -----------------------------------------------------------
+def test_unstack_is_one_split_and_its_transpose_one_concatenate():
+    """``unstack``/``unstack_matrix`` return the entries bitwise, as one ``split`` per axis,
+    so that the reverse mode transposes them into concatenates and never pads the whole
+    array once per column (the compile-time reason, jaxspline/manifolds/_so3.py)."""
+    x = jax.random.normal(jax.random.PRNGKey(5), (6, 4, 3))
+    rows = unstack_matrix(x)
+    assert all(np.array_equal(rows[i][j], x[..., i, j]) for i in range(4) for j in range(3))
+    assert all(np.array_equal(c, x[..., j]) for j, c in enumerate(unstack(x)))
+    assert all(np.array_equal(c, x[:, i]) for i, c in enumerate(unstack(x, 1)))
+
+    def loss(q):  # a product of quaternions uses each column of each factor four times
+        return jnp.sum(quaternion_multiply(q, q[::-1]) ** 2)
+
+    q = jax.random.normal(jax.random.PRNGKey(6), (5, 4))
+    prims = [e.primitive.name for e in jax.make_jaxpr(jax.grad(loss))(q).jaxpr.eqns]
+    assert "pad" not in prims and "slice" not in prims
+    assert prims.count("split") == 2 and prims.count("concatenate") >= 1
+    check_grads(loss, (q,), order=1, modes=["rev"])
 
 
 # --- quaternion path == matrix path; SO(3) == SO3 -------------------------------------------
