@@ -46,6 +46,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._numerics import atan2_sqrt_ratio, first_largest, safe_normalize_columns
+from ._base import Array
 from ._so3 import cross_columns, qconj_columns, qexp_columns, qmul_columns
 
 __all__ = [
@@ -81,12 +82,25 @@ def _pair_table():
     return tuple(tuple(tuple(t) for t in row) for row in table)
 
 
+def _signed_sum(terms) -> Array:
+    """Σ sign · x over (sign, x) pairs with signs ±1, as additions and subtractions (no
+    products by ±1: the same value, bit for bit, in fewer operations)."""
+    (sign, total), *rest = terms
+    total = total if sign > 0 else -total
+    for sign, x in rest:
+        total = total + x if sign > 0 else total - x
+    return total
+
+
 def pair_matrix_columns(pair: tuple) -> tuple:
     """Pair columns (l, r) (two tuples of four columns) -> the rows of the 4x4 rotation
-    x ↦ l ⊗ x ⊗ r̄ (a tuple of four tuples of four columns)."""
+    x ↦ l ⊗ x ⊗ r̄ (a tuple of four tuples of four columns): signed sums of the 16 products
+    l_a r_b, each of which appears in four entries."""
     l, r = pair
+    lr = [[l[a] * r[b] for b in range(4)] for a in range(4)]
     return tuple(
-        tuple(sum(s * l[a] * r[b] for a, b, s in entry) for entry in row) for row in _pair_table()
+        tuple(_signed_sum([(s, lr[a][b]) for a, b, s in entry]) for entry in row)
+        for row in _pair_table()
     )
 
 
@@ -99,11 +113,12 @@ def matrix_pair_columns(rows: tuple) -> tuple:
     (the first on ties; comparisons, not argmax, so Taylor mode applies), normalized, and
     r = (l rᵀ)ᵀ l, normalized. For a matrix that is not exactly orthogonal the result is
     still a pair of unit quaternions (a nearby rotation)."""
-    assoc = [[0.0] * 4 for _ in range(4)]  # assoc[a][b] = 4 l_a r_b
+    terms = [[[] for _ in range(4)] for _ in range(4)]  # assoc[a][b] = 4 l_a r_b
     for i, row in enumerate(_pair_table()):
         for j, entry in enumerate(row):
             for a, b, s in entry:
-                assoc[a][b] = assoc[a][b] + s * rows[i][j]
+                terms[a][b].append((s, rows[i][j]))
+    assoc = [[_signed_sum(terms[a][b]) for b in range(4)] for a in range(4)]
     c0, c1, c2, _ = first_largest(
         tuple(sum(assoc[a][b] * assoc[a][b] for a in range(4)) for b in range(4))
     )
