@@ -139,8 +139,9 @@ def so3_log(r: Array) -> Array:
 def unstack(x: Array, axis: int = -1) -> tuple:
     """(..., c) -> a tuple of c arrays (...): the columns of the trailing axis (or of
     ``axis``). One ``split``, not c slices: its transpose in the reverse mode is one
-    concatenate, where each slice's is a pad of the whole array (measured: the gradient of
-    the SO3 quaternion acceleration energy compiles in 3.0 s instead of 3.8 s)."""
+    concatenate, where each slice's is a pad of the whole array (the XLA compile of the
+    gradient of the SO3 quaternion acceleration energy: 3.0 s instead of 3.7 s;
+    benchmarks/README.md, "One split per point")."""
     x = jnp.asarray(x)
     axis = axis % x.ndim
     return tuple(lax.squeeze(c, (axis,)) for c in lax.split(x, (1,) * x.shape[axis], axis=axis))

@@ -83,8 +83,9 @@ def _pair_table():
 
 
 def _signed_sum(terms) -> Array:
-    """Σ sign · x over (sign, x) pairs with signs ±1, as additions and subtractions (no
-    products by ±1: the same value, bit for bit, in fewer operations)."""
+    """Σ sign · x over (sign, x) pairs with signs ±1, as additions and subtractions: each
+    step rounds as ``total + sign * x`` would (a product by ±1 is exact), without the
+    products."""
     (sign, total), *rest = terms
     total = total if sign > 0 else -total
     for sign, x in rest:
