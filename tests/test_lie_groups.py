@@ -1077,7 +1077,6 @@ def test_so4_quaternion_pairs():
     and (2, 3), exp(log R) = R, with finite Jacobians. Rounding tolerances 1e-14 (TIGHT where
     a formula has θ-sized terms)."""
     from jaxspline.manifolds._so4 import matrix_pair_columns, pair_matrix_columns
-    from jaxspline.manifolds._son import _rows
 
     so = SO(4)
     rng = np.random.default_rng(18)
@@ -1091,7 +1090,7 @@ def test_so4_quaternion_pairs():
     @jax.jit
     def run(xi, y):
         g = jax.vmap(so.group_exp)(xi)
-        l, r = matrix_pair_columns(_rows(g))
+        l, r = matrix_pair_columns(unstack_matrix(g))
         back = jnp.stack([jnp.stack(row, -1) for row in pair_matrix_columns((l, r))], -2)
         br = jax.vmap(so.bracket_columns)(tuple(xi.T), tuple(y.T))
         return g, jnp.stack(l, -1), jnp.stack(r, -1), back, jnp.stack(br, -1)

@@ -129,11 +129,6 @@ def expm_skew(a: Array) -> Array:
     return lax.fori_loop(0, _MAX_SQUARINGS, square, x)
 
 
-def _rows(g: Array) -> tuple:
-    """(..., d, d) -> its entries as rows of columns (a tuple of d tuples of d arrays)."""
-    return unstack_matrix(g)
-
-
 @functools.partial(jit, static_argnames=("return_margin",))
 def log_orthogonal(r: Array, *, return_margin: bool = False):
     """Principal matrix logarithm of a rotation matrix, (d, d) -> (d, d) skew, any d >= 2.
@@ -301,7 +296,7 @@ class SO(MatrixLieGroup):
         if self.d == 3:
             return so3_log(g)
         if self.d == 4:
-            return jnp.stack(so4_log_columns(matrix_pair_columns(_rows(g))), axis=-1)
+            return jnp.stack(so4_log_columns(matrix_pair_columns(unstack_matrix(g))), axis=-1)
         return self.vee(log_orthogonal(g))
 
     def compose(self, a, b):
@@ -328,7 +323,7 @@ class SO(MatrixLieGroup):
         :func:`~jaxspline.manifolds._so4.matrix_pair_columns`)."""
         if self.d != 4:
             return super().to_columns(points)
-        return matrix_pair_columns(_rows(points))
+        return matrix_pair_columns(unstack_matrix(points))
 
     def from_columns(self, columns):
         if self.d != 4:
