@@ -70,11 +70,12 @@ import math
 
 import jax
 import jax.numpy as jnp
+from jax import lax
 from jax.experimental import jet as _jet
 
 from ._numerics import scale_rows, taylor_mode
 from ._series import taylor as _stacked_taylor
-from ._two_step import blend_point, left_component, right_component, segment_point
+from ._two_step import blend_point, component_time, segment_point
 
 __all__ = [
     "segment_jet",
@@ -89,6 +90,13 @@ __all__ = [
 #: docstring). At 512 points (32 segments × 16 quadrature nodes) a gradient of the covariant
 #: jerk energy on SO3 runs in 16 ms stacked against 7 ms with jet, and compiles ~7 s faster.
 STACKED_MAX_POINTS = 512
+
+
+#: Up to this many queries the jets of the left and right components are one batch
+#: (:func:`_component_jets`); above it, two calls. SE3 velocities at 10^6 queries took
+#: 3.56–3.61 s in one batch against 3.25–3.54 s in two (the copies in and out), for no
+#: measurable gain in compile.
+ONE_BATCH_MAX_POINTS = 4096
 
 
 def arithmetic(manifold, num_points: int) -> str:
@@ -216,14 +224,13 @@ def segment_jet(manifold, phi, p0, d0, p1, d1, h, tau, order: int, arithmetic: s
     Returns a list of K + 1 pytrees shaped like a batch of points, ``(B, *point_shape)``.
 
     The two steps of the segment formula take two passes: the jets in τ of the components
-    l(τ) and r(τ) (:func:`_component_jet`: closed form where the manifold has one), then ONE
+    l(τ) and r(τ) (:func:`_component_jets`: closed form where the manifold has one), then ONE
     Taylor pass of the blend :func:`~jaxspline._two_step.blend_point` along them.
     """
     if order == 0:
         return [jax.vmap(lambda *a: segment_point(manifold, phi, *a))(p0, d0, p1, d1, h, tau)]
     how = _arithmetic_of(manifold, arithmetic)
-    left = _component_jet(manifold, "left", p0, d0, h, tau, order, how)
-    right = _component_jet(manifold, "right", p1, d1, h, tau, order, how)
+    left, right = _component_jets(manifold, p0, d0, p1, d1, h, tau, order, how)
     primal, series = _batched_jet(
         lambda _, lv, rv, x: blend_point(manifold, phi, lv, rv, x),
         (),
@@ -236,25 +243,62 @@ def segment_jet(manifold, phi, p0, d0, p1, d1, h, tau, order: int, arithmetic: s
     return [primal, *scaled]
 
 
-def _component_jet(manifold, side: str, p, d, h, tau, order: int, how: str) -> list:
-    """[c, dc/dτ, ..., d^K c/dτ^K] at a batch of queries of the ``side`` ("left" or
-    "right") component (:func:`~jaxspline._two_step.left_component`, ``right_component``):
-    ``manifold.component_jet`` in real time, dt = τ h or (τ − 1) h so that d/dτ = h d/dt,
-    where the manifold has a closed form for these frames (1-frames everywhere, k-frames in
-    R^d), else the Taylor arithmetic ``how`` through the component formula."""
-    component = left_component if side == "left" else right_component
-    dt = tau * h if side == "left" else (tau - 1.0) * h  # the components' real time
+def _component_jets(manifold, p0, d0, p1, d1, h, tau, order: int, how: str):
+    """The jets [c, dc/dτ, ..., d^K c/dτ^K] of both components at a batch of B queries, as
+    a pair (left, right) (:func:`~jaxspline._two_step.left_component`, ``right_component``).
+
+    Up to :data:`ONE_BATCH_MAX_POINTS` queries the two components are ONE batch of 2B (the
+    left frames, then the right ones), so that the component formula is traced and compiled
+    once, not twice (benchmarks/README.md, "Both components in one batch"); above it, two
+    calls (the copies into and out of one batch would cost more than the compile saves).
+    """
+    b = tau.shape[0]
+    dt = (component_time("left", h, tau), component_time("right", h, tau))
+    if b > ONE_BATCH_MAX_POINTS:
+        return tuple(
+            _jet_at(manifold, p, d, h, t, order, how)
+            for p, d, t in zip((p0, p1), (d0, d1), dt, strict=True)
+        )
+    both = lambda x, y: jnp.concatenate([x, y])  # noqa: E731
+    jet = _jet_at(
+        manifold,
+        jax.tree.map(both, p0, p1),
+        jax.tree.map(both, d0, d1),
+        both(h, h),
+        both(*dt),
+        order,
+        how,
+    )
+    left, right = zip(*(_halves(term, b) for term in jet), strict=True)
+    return list(left), list(right)
+
+
+def _jet_at(manifold, p, d, h, dt, order: int, how: str) -> list:
+    """[c, dc/dτ, ..., d^K c/dτ^K] of the components c(τ) =
+    :meth:`~jaxspline.manifolds.Manifold.component` ``(p, d, dt(τ))`` of a batch of frames, at
+    the real times ``dt`` = :func:`~jaxspline._two_step.component_time` (dt(τ) = τ h + const,
+    so d/dτ = h d/dt): ``manifold.component_jet`` where the manifold has a closed form for
+    these frames (1-frames everywhere, k-frames in R^d), else the Taylor arithmetic ``how``
+    through the component formula along dt's series (h, 0, ..., 0)."""
     closed = jax.vmap(lambda *a: manifold.component_jet(*a, order))(p, d, dt)
     if closed is not None:
         return [closed[0], *(scale_rows(term, h**j) for j, term in enumerate(closed[1:], 1))]
     primal, series = _batched_jet(
-        lambda frame, x: component(manifold, *frame, x),
-        (p, d, h),
-        (tau,),
-        (_series(tau, order),),
+        lambda frame, x: manifold.component(*frame, x),
+        (p, d),
+        (dt,),
+        ([h] + [jnp.zeros_like(h)] * (order - 1),),
         how,
     )
     return [primal, *series]
+
+
+def _halves(tree, b: int):
+    """The first and the last b rows of every leaf of ``tree`` (2b rows): one ``split`` per
+    leaf, whose transpose in the reverse mode is one concatenate."""
+    leaves, treedef = jax.tree.flatten(tree)
+    parts = [lax.split(x, (b, b)) for x in leaves]
+    return tuple(treedef.unflatten([q[k] for q in parts]) for k in (0, 1))
 
 
 def covariant_derivatives(manifold, jet: list, order: int, arithmetic: str = "jet") -> list:

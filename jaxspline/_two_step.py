@@ -41,17 +41,24 @@ __all__ = [
     "blend_point",
     "left_component",
     "right_component",
+    "component_time",
 ]
+
+
+def component_time(side: str, h, tau):
+    """The real time since its knot at which the ``side`` ("left" or "right") component is
+    evaluated: τ h for the left one, (τ − 1) h (negative) for the right one."""
+    return tau * h if side == "left" else (tau - 1.0) * h
 
 
 def left_component(manifold, p0, d0, h, tau):
     """l(τ): the component defined by the frame (p0, d0) at the segment's left knot."""
-    return manifold.component(p0, d0, tau * h)
+    return manifold.component(p0, d0, component_time("left", h, tau))
 
 
 def right_component(manifold, p1, d1, h, tau):
     """r(τ): the component defined by the frame (p1, d1) at the segment's right knot."""
-    return manifold.component(p1, d1, (tau - 1.0) * h)
+    return manifold.component(p1, d1, component_time("right", h, tau))
 
 
 def segment_point(manifold, phi, p0, d0, p1, d1, h, tau):
@@ -93,8 +100,8 @@ def segment_columns(manifold, phi, p0, d0, p1, d1, h, tau):
     Returns:
       The point columns of s(τ) (``manifold.from_columns`` turns them into points).
     """
-    left = manifold.component_columns(p0, d0, tau * h)
-    right = manifold.component_columns(p1, d1, (tau - 1.0) * h)
+    left = manifold.component_columns(p0, d0, component_time("left", h, tau))
+    right = manifold.component_columns(p1, d1, component_time("right", h, tau))
     far, start, end, w = _from_nearer_end(phi, left, right, tau)
     out = manifold.geodesic_columns(start, end, w)
     return _select(far, manifold.nearest_representative_columns(out, left), out)
