@@ -7,7 +7,8 @@ of each manifold's exp, log and product formulas. Its jet takes two steps, as th
    (``Manifold.component_jet``: a 1-frame's component is a geodesic, on a Lie group
    d^n l/dt^n = Ξ^n l, on a sphere l^(n+2) = −|v|² l^(n); R^d's Taylor polynomials of any
    order), they cost K products of plain arrays. Otherwise (k-frames on curved manifolds)
-   they run through the component formula as in step 2.
+   they run through the component formula as in step 2. The left and the right components
+   are one batch (:func:`_component_jets`), so the formula is in the program once.
 2. One Taylor-mode pass of the blend (:func:`~jaxspline._two_step.blend_point`) along those
    jets: every primitive maps the truncated Taylor series of its inputs to the series of its
    output by its own closed-form rule (Leibniz for products, the recurrences of sin, cos,

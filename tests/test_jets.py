@@ -333,6 +333,42 @@ def test_stacked_series_rules_equal_jet():
             assert_close(x, y, 1e-12)
 
 
+def _component_calls(monkeypatch, man, method, s, order):
+    """How many times ``segment_jet`` calls ``man``'s ``method`` while it is traced (at
+    7 nodes of every segment of ``s``, stacked arithmetic), and the jet."""
+    calls = []
+    original = getattr(type(man), method)
+
+    def counted(self, *args):
+        calls.append(method)
+        return original(self, *args)
+
+    monkeypatch.setattr(type(man), method, counted)
+    p0, d0, p1, d1 = s._frames(jnp.arange(s.num_knots - 1))
+    frames, taus = _jets.grid(jnp.linspace(0.0, 1.0, 7), (p0, d0, p1, d1, jnp.diff(s.times)))
+    jet = jax.jit(lambda *a: _jets.segment_jet(man, s.smoothing, *a, order, "stacked"))(
+        *frames, taus
+    )
+    monkeypatch.setattr(type(man), method, original)
+    return len(calls), jet
+
+
+@pytest.mark.parametrize(("k", "method"), [(1, "component_jet"), (2, "component")])
+def test_both_components_are_one_batch(monkeypatch, k, method):
+    """``segment_jet`` evaluates the component formula ONCE for the left and the right
+    components, as one batch of 2B queries (jaxspline/_jets.py, ``_component_jets``): the
+    closed form of 1-frames and the Taylor arithmetic of 2-frames alike (SO3). Above
+    ``ONE_BATCH_MAX_POINTS`` (set to 0 here) it is called twice, one batch per side, and the
+    jets are the same to 1e-15 relative to max(1, |jet|)."""
+    man = MANIFOLDS["SO3"]
+    s = random_spline(man, 13, n=4, k=k, m=3)
+    one, jet = _component_calls(monkeypatch, man, method, s, 2)
+    monkeypatch.setattr(_jets, "ONE_BATCH_MAX_POINTS", 0)
+    two, ref = _component_calls(monkeypatch, man, method, s, 2)
+    assert (one, two) == (1, 2)
+    assert_close(jet, ref, 1e-15)
+
+
 def test_stacked_products_of_one_level_share_a_matrix_product():
     """Independent products of two series in one level of the jaxpr (same shapes) are ONE
     Cauchy product of their stacks (jaxspline/_series.py, ``_eval``): three products, and the
