@@ -53,6 +53,7 @@ from ._so3 import (
     _skew_vee3,
     cross_columns,
     hat3,
+    hat_quadratic,
     matrix_to_quaternion,
     norm_sq_columns,
     qconj_columns,
@@ -61,8 +62,8 @@ from ._so3 import (
     qmul_columns,
     quaternion_matrix_columns,
     quaternion_to_matrix,
+    rodrigues_coefficients,
     rotate_columns,
-    so3_exp,
     so3_log,
     stack_matrix,
     unstack,
@@ -129,16 +130,14 @@ def _pose_matrix(g: tuple) -> Array:
 
 def se3_exp(xi: Array) -> Array:
     """(6,) twist (ω, v) -> (4, 4) homogeneous matrix exp(hat(ξ)) (matrix form for one point:
-    Rodrigues' R and the V matrix; :func:`se3_exp_columns` is the batched form, same maths)."""
+    Rodrigues' R and the V matrix; :func:`se3_exp_columns` is the batched form, same maths).
+    R's Ω² coefficient (1 − cos θ)/θ² is V's Ω coefficient: one half-angle sincos for both."""
     omega, v = xi[:3], xi[3:]
     t2 = jnp.sum(omega * omega)
-    eye = jnp.eye(3, dtype=xi.dtype)
-    big_omega = hat3(omega)
-    omega_sq = omega[:, None] * omega[None, :] - t2 * eye
-    vmat = (
-        eye + one_minus_cos_over_sq_sqrt(t2) * big_omega + x_minus_sin_over_cube_sqrt(t2) * omega_sq
-    )
-    return _homogeneous(so3_exp(omega), matmul(vmat, v))
+    a, b = rodrigues_coefficients(t2)
+    rotation = hat_quadratic(omega, t2, a, b)
+    vmat = hat_quadratic(omega, t2, b, x_minus_sin_over_cube_sqrt(t2))
+    return _homogeneous(rotation, matmul(vmat, v))
 
 
 def se3_log(g: Array) -> Array:

@@ -49,6 +49,8 @@ __all__ = [
     "SO3",
     "hat3",
     "vee3",
+    "hat_quadratic",
+    "rodrigues_coefficients",
     "so3_exp",
     "so3_log",
     "quaternion_exp",
@@ -104,21 +106,32 @@ def _skew_vee3(a: Array) -> Array:
 
 
 # --- rotation matrices ------------------------------------------------------------------------
+def rodrigues_coefficients(t2):
+    """(sin θ/θ, (1 − cos θ)/θ²) as functions of θ² = ``t2``, from one sincos of the half
+    angle: sin θ/θ = sinc(θ/2) cos(θ/2) and (1 − cos θ)/θ² = ½ sinc²(θ/2) (no cancellation;
+    exact derivatives of every order at θ = 0)."""
+    cos_half, sinc_half = cos_sinc_sqrt(0.25 * t2)
+    return sinc_half * cos_half, 0.5 * sinc_half * sinc_half
+
+
+def hat_quadratic(omega: Array, t2, a, b) -> Array:
+    """I + a Ω + b Ω² for Ω = hat(ω) (``omega`` (..., 3), ``t2`` = ‖ω‖², scalars a, b of the
+    batch shape): Rodrigues' R with (sin θ/θ, (1 − cos θ)/θ²), SE(3)'s V with
+    ((1 − cos θ)/θ², (θ − sin θ)/θ³). Ω² = ω ωᵀ − θ² I, no matrix product."""
+    eye = jnp.eye(3, dtype=omega.dtype)
+    omega_sq = omega[..., :, None] * omega[..., None, :] - t2[..., None, None] * eye
+    return eye + a[..., None, None] * hat3(omega) + b[..., None, None] * omega_sq
+
+
 def so3_exp(omega: Array) -> Array:
     """Rodrigues' formula: (..., 3) -> (..., 3, 3) rotation matrix exp(hat(ω)).
 
     R = I + a Ω + b Ω² with a = sin θ/θ, b = (1 − cos θ)/θ², θ = ‖ω‖, both evaluated as
-    functions of θ² (exact derivatives of every order at ω = 0). Any ‖ω‖ (also > 2π).
+    functions of θ² (:func:`rodrigues_coefficients`: exact derivatives of every order at
+    ω = 0). Any ‖ω‖ (also > 2π).
     """
     t2 = jnp.sum(omega * omega, axis=-1)
-    # From the half angle (one sincos): sin θ/θ = sinc(θ/2) cos(θ/2), (1 − cos θ)/θ² = ½ sinc²(θ/2).
-    cos_half, sinc_half = cos_sinc_sqrt(0.25 * t2)
-    a = (sinc_half * cos_half)[..., None, None]
-    b = (0.5 * sinc_half * sinc_half)[..., None, None]
-    eye = jnp.eye(3, dtype=omega.dtype)
-    # Ω² = ω ωᵀ − θ² I (no matrix product needed).
-    omega_sq = omega[..., :, None] * omega[..., None, :] - t2[..., None, None] * eye
-    return eye + a * hat3(omega) + b * omega_sq
+    return hat_quadratic(omega, t2, *rodrigues_coefficients(t2))
 
 
 def so3_log(r: Array) -> Array:
