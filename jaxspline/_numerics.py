@@ -38,7 +38,7 @@ __all__ = [
     "antipode_tol",
     "one_minus_cos_over_sq_sqrt",
     "x_minus_sin_over_cube_sqrt",
-    "half_cot_ratio_sqrt",
+    "half_cot_ratio",
     "atan2_sqrt_ratio",
 ]
 
@@ -420,15 +420,14 @@ def x_minus_sin_over_cube_sqrt(x2):
     return jnp.where(small, _series(small, x2, _X_MINUS_SIN_SERIES), closed)
 
 
-def half_cot_ratio_sqrt(x2):
-    """(1 − (θ/2) cot(θ/2)) / θ² as a function of x = θ², for 0 ≤ θ < 2π: the Ω² coefficient
-    of V⁻¹ = I − Ω/2 + c Ω² (SE(3) log) and of the inverse so(3) Jacobian. It is 1/12 at
-    θ = 0 and 1/π² at θ = π; smooth at 0 to every order."""
+def half_cot_ratio(x2, half_cot):
+    """(1 − (θ/2) cot(θ/2)) / θ² from x = θ² and y = (θ/2) cot(θ/2), for 0 ≤ θ < 2π: the Ω²
+    coefficient of V⁻¹ = I − Ω/2 + c Ω² (SE(3) log). It is 1/12 at θ = 0 and 1/π² at θ = π.
+    The quaternion log has y as w · θ/(2‖v‖) (:func:`~jaxspline.manifolds._so3.qlog_columns`'
+    ratio), so no sincos is needed: (1 − y)/x away from 0 and the Taylor series in x (smooth
+    to every order, ``y`` unused) where the subtraction cancels."""
     small = x2 < eps_sq(x2, "cancel")
-    safe = jnp.where(small, 1.0, x2)
-    half = 0.5 * jnp.sqrt(safe)
-    sin, cos = sincos(half)
-    closed = (1.0 - half * cos / sin) / safe
+    closed = (1.0 - half_cot) / jnp.where(small, 1.0, x2)
     return jnp.where(small, _series(small, x2, _HALF_COT_SERIES), closed)
 
 

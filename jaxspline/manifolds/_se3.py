@@ -41,7 +41,7 @@ import jax
 import jax.numpy as jnp
 
 from .._numerics import (
-    half_cot_ratio_sqrt,
+    half_cot_ratio,
     one_minus_cos_over_sq_sqrt,
     safe_norm,
     safe_normalize,
@@ -58,13 +58,12 @@ from ._so3 import (
     norm_sq_columns,
     qconj_columns,
     qexp_columns,
-    qlog_columns,
+    qlog_half_cot_columns,
     qmul_columns,
     quaternion_matrix_columns,
     quaternion_to_matrix,
     rodrigues_coefficients,
     rotate_columns,
-    so3_log,
     stack_matrix,
     unstack,
     vee3,
@@ -96,8 +95,8 @@ def se3_log_columns(g: tuple) -> tuple:
     """Pose columns (q, t) -> twist columns (ω, v), ‖ω‖ ∈ [0, π]: ω = qlog(q) and
     v = V⁻¹ t = t − (ω × t)/2 + c (ω × (ω × t)), c = (1 − (θ/2) cot(θ/2))/θ²."""
     q, t = g
-    omega = qlog_columns(q)
-    c2 = half_cot_ratio_sqrt(norm_sq_columns(omega))
+    omega, half_cot = qlog_half_cot_columns(q)
+    c2 = half_cot_ratio(norm_sq_columns(omega), half_cot)
     c = cross_columns(omega, t)
     d = cross_columns(omega, c)
     return (*omega, *(ti - 0.5 * ci + c2 * di for ti, ci, di in zip(t, c, d, strict=True)))
@@ -142,11 +141,10 @@ def se3_exp(xi: Array) -> Array:
 
 def se3_log(g: Array) -> Array:
     """(4, 4) homogeneous matrix -> (6,) twist (ω, v), ‖ω‖ ∈ [0, π] (principal)."""
-    omega = so3_log(g[:3, :3])
+    omega, half_cot = qlog_half_cot_columns(unstack(matrix_to_quaternion(g[:3, :3])))
+    omega = jnp.stack(omega)
     t2 = jnp.sum(omega * omega)
-    eye = jnp.eye(3, dtype=g.dtype)
-    omega_sq = omega[:, None] * omega[None, :] - t2 * eye
-    vinv = eye - 0.5 * hat3(omega) + half_cot_ratio_sqrt(t2) * omega_sq
+    vinv = hat_quadratic(omega, t2, jnp.asarray(-0.5, g.dtype), half_cot_ratio(t2, half_cot))
     return jnp.concatenate([omega, matmul(vinv, g[:3, 3])])
 
 

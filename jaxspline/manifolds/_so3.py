@@ -65,6 +65,7 @@ __all__ = [
     "qconj_columns",
     "qexp_columns",
     "qlog_columns",
+    "qlog_half_cot_columns",
     "rotate_columns",
     "cross_columns",
     "quaternion_matrix_columns",
@@ -203,10 +204,18 @@ def qlog_columns(q: tuple) -> tuple:
     """Columns (w, x, y, z) -> ω with qexp(ω) = ±q/‖q‖, ‖ω‖ ∈ [0, π]: q is flipped to w ≥ 0
     (the short way), then ω = (θ/‖v‖) v with θ = 2 atan2(‖v‖, w), the ratio from
     :func:`~jaxspline._numerics.atan2_sqrt_ratio` (one arctan2; a Taylor branch at v = 0)."""
+    return qlog_half_cot_columns(q)[0]
+
+
+def qlog_half_cot_columns(q: tuple) -> tuple:
+    """(ω, (θ/2) cot(θ/2)) for ω = qlog(q) (:func:`qlog_columns`), θ = ‖ω‖: with the ratio
+    r = θ/(2‖v‖) of the log and w ≥ 0, (θ/2) cot(θ/2) = w r (scale invariant, 0 at θ = π;
+    SE(3)'s V⁻¹ needs it, and gets it with no sincos of its own)."""
     sign = jnp.where(q[0] < 0, -1.0, 1.0).astype(jnp.result_type(q[0]))
     w, x, y, z = (sign * c for c in q)
-    ratio2 = 2.0 * atan2_sqrt_ratio(x * x + y * y + z * z, w)
-    return (ratio2 * x, ratio2 * y, ratio2 * z)
+    ratio = atan2_sqrt_ratio(x * x + y * y + z * z, w)
+    ratio2 = 2.0 * ratio
+    return (ratio2 * x, ratio2 * y, ratio2 * z), w * ratio
 
 
 def rotate_columns(q: tuple, v: tuple) -> tuple:
