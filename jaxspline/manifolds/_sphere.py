@@ -187,16 +187,18 @@ class Sphere(Manifold):
     def geodesic_columns(self, p, q, w):
         """Slerp, eq. (30), on columns: ``sin((1−w)θ)/sin θ · p + sin(wθ)/sin θ · q``,
         renormalised (w = 0 gives p, w = 1 gives q exactly; other w extrapolate along the
-        great circle). The weights are written as ``(1−w) sinc((1−w)θ)/sinc(θ)`` and
-        ``w sinc(wθ)/sinc(θ)``, functions of θ² only, so p = q, points 1e-7 apart and float32
-        inputs give exact, finite values and gradients. Antipodal inputs follow the cut-locus
-        policy of the class docstring."""
+        great circle). The weights are b = sin(wθ)/sin θ = ``w sinc(wθ)/sinc(θ)`` and, by
+        sin((1−w)θ) = sin θ cos(wθ) − cos θ sin(wθ), a = ``cos(wθ) − cos(θ) b``: functions of
+        θ² only, from two :func:`cos_sinc_sqrt` (no third sine), so p = q, points 1e-7 apart
+        and float32 inputs give exact, finite values and gradients. Near θ = π, a and b grow
+        like 1/sin θ and a's absolute error is ~eps/sin θ, the conditioning of the geodesic
+        there. Antipodal inputs follow the cut-locus policy of the class docstring."""
         p, q, _, theta2, cut = self._angle(p, q)
         theta2_safe = jnp.where(cut, 0.0, theta2)
-        denom = sinc_sqrt(theta2_safe)
-        u = 1.0 - w
-        a = u * sinc_sqrt(u * u * theta2_safe) / denom
-        b = w * sinc_sqrt(w * w * theta2_safe) / denom
+        cos_full, sinc_full = cos_sinc_sqrt(theta2_safe)
+        cos_part, sinc_part = cos_sinc_sqrt(w * w * theta2_safe)
+        b = w * sinc_part / sinc_full
+        a = cos_part - cos_full * b
         sin_pw, cos_pw = sincos(math.pi * w)
         e = self._cut_direction(p)
         return _normalize(
