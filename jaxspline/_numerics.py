@@ -36,8 +36,7 @@ __all__ = [
     "safe_normalize_columns",
     "first_largest",
     "antipode_tol",
-    "one_minus_cos_over_sq_sqrt",
-    "x_minus_sin_over_cube_sqrt",
+    "x_minus_sin_over_cube",
     "half_cot_ratio",
     "atan2_sqrt_ratio",
 ]
@@ -402,21 +401,14 @@ _HALF_COT_SERIES = (
 # The first and third below use the sincos of θ/2 (``cos_sinc_sqrt(0.25 * x2)``, as in the
 # unit quaternion of a rotation), which XLA's common-subexpression elimination merges with
 # the quaternion's.
-def one_minus_cos_over_sq_sqrt(x2):
-    """(1 − cos θ) / θ² as a function of x = θ² ≥ 0 (Rodrigues' Ω² coefficient; the Ω
-    coefficient of the SE(3) V matrix), smooth at 0 to every order: ½ (sin(θ/2)/(θ/2))²,
-    which has no cancellation."""
-    sinc_half = cos_sinc_sqrt(0.25 * x2)[1]
-    return 0.5 * sinc_half * sinc_half
-
-
-def x_minus_sin_over_cube_sqrt(x2):
-    """(θ − sin θ) / θ³ as a function of x = θ² ≥ 0 (the Ω² coefficient of the SE(3) V
-    matrix), smooth at 0 to every order; a Taylor branch where the subtraction cancels."""
+def x_minus_sin_over_cube(x2, sinc):
+    """(θ − sin θ) / θ³ (the Ω² coefficient of the SE(3) V matrix) from x = θ² ≥ 0 and
+    ``sinc`` = sin θ / θ, which Rodrigues' formula has already (no sincos of its own):
+    (1 − sinc)/x away from 0, and the Taylor series in x (smooth to every order, ``sinc``
+    unused) where the subtraction cancels. At the switch (θ ≈ 1e-2 in float64) both lose the
+    same ~eps/θ² relative."""
     small = x2 < eps_sq(x2, "cancel")
-    safe = jnp.where(small, 1.0, x2)
-    root = jnp.sqrt(safe)
-    closed = (root - sincos(root)[0]) / (safe * root)
+    closed = (1.0 - sinc) / jnp.where(small, 1.0, x2)
     return jnp.where(small, _series(small, x2, _X_MINUS_SIN_SERIES), closed)
 
 

@@ -42,10 +42,9 @@ import jax.numpy as jnp
 
 from .._numerics import (
     half_cot_ratio,
-    one_minus_cos_over_sq_sqrt,
     safe_norm,
     safe_normalize,
-    x_minus_sin_over_cube_sqrt,
+    x_minus_sin_over_cube,
 )
 from ._base import Array
 from ._lie import MatrixLieGroup, matmul, nearest_rotation, rotation_error
@@ -81,10 +80,12 @@ def _homogeneous(r: Array, t: Array) -> Array:
 def se3_exp_columns(xi: tuple) -> tuple:
     """Twist columns (ω₁, ω₂, ω₃, v₁, v₂, v₃) -> pose columns (q, t) of exp(hat(ξ)):
     q = qexp(ω) and t = V v = v + a (ω × v) + b (ω × (ω × v)), a = (1 − cos θ)/θ²,
-    b = (θ − sin θ)/θ³ (functions of θ²)."""
+    b = (θ − sin θ)/θ³ (functions of θ²: :func:`~._so3.rodrigues_coefficients` gives a and
+    sin θ/θ, from which b needs no sincos of its own)."""
     omega, v = xi[:3], xi[3:]
     t2 = norm_sq_columns(omega)
-    a, b = one_minus_cos_over_sq_sqrt(t2), x_minus_sin_over_cube_sqrt(t2)
+    sinc, a = rodrigues_coefficients(t2)
+    b = x_minus_sin_over_cube(t2, sinc)
     c = cross_columns(omega, v)
     d = cross_columns(omega, c)
     t = tuple(vi + a * ci + b * di for vi, ci, di in zip(v, c, d, strict=True))
@@ -130,12 +131,13 @@ def _pose_matrix(g: tuple) -> Array:
 def se3_exp(xi: Array) -> Array:
     """(6,) twist (ω, v) -> (4, 4) homogeneous matrix exp(hat(ξ)) (matrix form for one point:
     Rodrigues' R and the V matrix; :func:`se3_exp_columns` is the batched form, same maths).
-    R's Ω² coefficient (1 − cos θ)/θ² is V's Ω coefficient: one half-angle sincos for both."""
+    R's Ω² coefficient (1 − cos θ)/θ² is V's Ω coefficient, and V's Ω² coefficient
+    (θ − sin θ)/θ³ follows from R's sin θ/θ: one half-angle sincos for all three."""
     omega, v = xi[:3], xi[3:]
     t2 = jnp.sum(omega * omega)
     a, b = rodrigues_coefficients(t2)
     rotation = hat_quadratic(omega, t2, a, b)
-    vmat = hat_quadratic(omega, t2, b, x_minus_sin_over_cube_sqrt(t2))
+    vmat = hat_quadratic(omega, t2, b, x_minus_sin_over_cube(t2, a))
     return _homogeneous(rotation, matmul(vmat, v))
 
 
