@@ -83,7 +83,7 @@ def blend_point(manifold, phi, left, right, tau):
     (single points) and the scalar τ. The time jets (jaxspline/_jets.py) propagate the
     components' derivatives through it."""
     far, start, end, w = _from_nearer_end(phi, left, right, tau)
-    out = manifold.geodesic(start, end, w)
+    out = manifold.blend(start, end, w)
     return _select(far, manifold.nearest_representative(out, left), out)
 
 
@@ -103,7 +103,7 @@ def segment_columns(manifold, phi, p0, d0, p1, d1, h, tau):
     left = manifold.component_columns(p0, d0, component_time("left", h, tau))
     right = manifold.component_columns(p1, d1, component_time("right", h, tau))
     far, start, end, w = _from_nearer_end(phi, left, right, tau)
-    out = manifold.geodesic_columns(start, end, w)
+    out = manifold.blend_columns(start, end, w)
     return _select(far, manifold.nearest_representative_columns(out, left), out)
 
 

@@ -97,6 +97,13 @@ class Manifold(abc.ABC):
         """Point at fraction ``w`` (a scalar) along the geodesic from p (w=0) to q (w=1)."""
         return self.exp(p, w * self.log(p, q))
 
+    def blend(self, p: Array, q: Array, w: Array) -> Array:
+        """:meth:`geodesic` as the two-step blend takes it (jaxspline/_two_step.py): p and q
+        are values of :meth:`component`, on the manifold to rounding, so a manifold may skip
+        what only other inputs need (:class:`~jaxspline.manifolds.Sphere`: the normalisation
+        of p and q). The same point as ``geodesic(p, q, w)`` for such inputs."""
+        return self.geodesic(p, q, w)
+
     def nearest_representative(self, p: Array, ref: Array) -> Array:
         """The array representing the same point as ``p`` that lies nearest ``ref``: ``p``
         itself, except on a double cover (unit quaternions: ±p). The two-step engine uses it
@@ -191,6 +198,10 @@ class Manifold(abc.ABC):
     def geodesic_columns(self, p, q, w):
         """:meth:`geodesic` on columns (``w`` broadcastable against the columns)."""
         return self._vmap_columns(lambda ps, _, x: self.geodesic(ps[0], ps[1], x), (p, q), (), w)
+
+    def blend_columns(self, p, q, w):
+        """:meth:`blend` on columns (``w`` broadcastable against the columns)."""
+        return self.geodesic_columns(p, q, w)
 
     def nearest_representative_columns(self, p, ref):
         """:meth:`nearest_representative` on columns."""

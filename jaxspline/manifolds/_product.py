@@ -114,6 +114,10 @@ class Product(Manifold):
         p, q = self._check(p, "p"), self._check(q, "q")
         return tuple(f.geodesic(pi, qi, w) for f, pi, qi in zip(self.factors, p, q, strict=True))
 
+    def blend(self, p, q, w):
+        """Factorwise :meth:`~jaxspline.manifolds.Manifold.blend`, one fraction ``w``."""
+        return tuple(f.blend(pi, qi, w) for f, pi, qi in zip(self.factors, p, q, strict=True))
+
     def nearest_representative(self, p, ref):
         """Factorwise nearest representatives."""
         return self._map("nearest_representative", self._check(p, "p"), self._check(ref, "ref"))
@@ -172,6 +176,11 @@ class Product(Manifold):
     def geodesic_columns(self, p, q, w):
         return tuple(
             f.geodesic_columns(pi, qi, w) for f, pi, qi in zip(self.factors, p, q, strict=True)
+        )
+
+    def blend_columns(self, p, q, w):
+        return tuple(
+            f.blend_columns(pi, qi, w) for f, pi, qi in zip(self.factors, p, q, strict=True)
         )
 
     def nearest_representative_columns(self, p, ref):

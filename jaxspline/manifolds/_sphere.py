@@ -44,7 +44,8 @@ class Sphere(Manifold):
       branches, so values and derivatives of every order are exact at v = 0 and at p = q.
     * ``log`` and ``geodesic`` normalise their point arguments, and ``exp`` and ``geodesic``
       renormalise their outputs, so points that drifted off the sphere by rounding are pulled
-      back and outputs satisfy ``point_error <= a few ulps``.
+      back and outputs satisfy ``point_error <= a few ulps``. The two-step blend
+      (:meth:`blend`) takes the components, unit already, without normalising them again.
 
     Cut locus (antipodal points). When ``‖p̂ + q̂‖ < antipode_tol`` (1e-7 in float64, 1e-3 in
     float32), the minimising geodesic is not unique and its direction cannot be computed
@@ -145,13 +146,12 @@ class Sphere(Manifold):
         return _normalize(tuple(cos * a + sinc * b for a, b in zip(p, v, strict=True)))
 
     def _angle(self, p, q):
-        """Unit p̂, q̂, q̂ − p̂, θ² and the cut-locus mask for two points (columns)."""
-        p, q = _normalize(p), _normalize(q)
+        """q − p, θ² and the cut-locus mask for two unit vectors (columns)."""
         diff = tuple(b - a for a, b in zip(p, q, strict=True))
         b2 = sum((a + b) ** 2 for a, b in zip(p, q, strict=True))
         theta2 = chord_angle_sq(_dot(diff, diff), b2)
         cut = b2 < antipode_tol(p[0]) ** 2
-        return p, q, diff, theta2, cut
+        return diff, theta2, cut
 
     def _cut_direction(self, p):
         """e(p): the unit vector orthogonal to p built from the axis e_k least aligned with p
@@ -171,7 +171,8 @@ class Sphere(Manifold):
         norm), and the tangent part is formed as ``(q − p) − ⟨p, q − p⟩ p`` to keep its
         relative accuracy when q ≈ p. Antipodal inputs follow the cut-locus policy of the
         class docstring."""
-        p, q, diff, theta2, cut = self._angle(p, q)
+        p, q = _normalize(p), _normalize(q)
+        diff, theta2, cut = self._angle(p, q)
         pd = _dot(p, diff)
         sinc = sinc_sqrt(jnp.where(cut, 0.0, theta2))
         theta = jnp.sqrt(jnp.where(cut, theta2, 1.0))
@@ -193,7 +194,13 @@ class Sphere(Manifold):
         and float32 inputs give exact, finite values and gradients. Near θ = π, a and b grow
         like 1/sin θ and a's absolute error is ~eps/sin θ, the conditioning of the geodesic
         there. Antipodal inputs follow the cut-locus policy of the class docstring."""
-        p, q, _, theta2, cut = self._angle(p, q)
+        return self.blend_columns(_normalize(p), _normalize(q), w)
+
+    def blend_columns(self, p, q, w):
+        """:meth:`geodesic_columns` of unit p and q (the two-step blend's components,
+        normalised by :meth:`exp_columns`), without normalising them again: 10% of the
+        program of an S^2 energy gradient."""
+        _, theta2, cut = self._angle(p, q)
         theta2_safe = jnp.where(cut, 0.0, theta2)
         cos_full, sinc_full = cos_sinc_sqrt(theta2_safe)
         cos_part, sinc_part = cos_sinc_sqrt(w * w * theta2_safe)
@@ -318,6 +325,11 @@ class Sphere(Manifold):
         """Slerp, eq. (30) (:meth:`geodesic_columns`); p, q: (d+1,); w: scalar."""
         w = jnp.asarray(w, dtype=jnp.result_type(p, w))
         return jnp.stack(self.geodesic_columns(unstack(p), unstack(q), w), axis=-1)
+
+    def blend(self, p, q, w):
+        """:meth:`blend_columns` for one point."""
+        w = jnp.asarray(w, dtype=jnp.result_type(p, w))
+        return jnp.stack(self.blend_columns(unstack(p), unstack(q), w), axis=-1)
 
     def to_ambient(self, p, v):
         """Tangents are already ambient vectors: returns v."""
