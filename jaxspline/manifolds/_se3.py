@@ -63,6 +63,7 @@ from ._so3 import (
     quaternion_to_matrix,
     rodrigues_coefficients,
     rotate_columns,
+    shepperd_quaternion,
     stack_matrix,
     unstack,
     vee3,
@@ -143,7 +144,7 @@ def se3_exp(xi: Array) -> Array:
 
 def se3_log(g: Array) -> Array:
     """(4, 4) homogeneous matrix -> (6,) twist (ω, v), ‖ω‖ ∈ [0, π] (principal)."""
-    omega, half_cot = qlog_half_cot_columns(unstack(matrix_to_quaternion(g[:3, :3])))
+    omega, half_cot = qlog_half_cot_columns(unstack(shepperd_quaternion(g[:3, :3])))
     omega = jnp.stack(omega)
     t2 = jnp.sum(omega * omega)
     vinv = hat_quadratic(omega, t2, jnp.asarray(-0.5, g.dtype), half_cot_ratio(t2, half_cot))

@@ -59,6 +59,7 @@ __all__ = [
     "quaternion_conjugate",
     "quaternion_to_matrix",
     "matrix_to_quaternion",
+    "shepperd_quaternion",
     "unstack",
     "unstack_matrix",
     "qmul_columns",
@@ -138,11 +139,12 @@ def so3_exp(omega: Array) -> Array:
 def so3_log(r: Array) -> Array:
     """Principal log of a rotation matrix: (..., 3, 3) -> (..., 3), ‖ω‖ ∈ [0, π].
 
-    Through :func:`matrix_to_quaternion` and :func:`quaternion_log` (see the module
-    docstring for the accuracy and the policy at θ = π). A matrix that is not exactly
-    orthogonal is treated through its quaternion (the best-conditioned candidate, normalized).
+    Through Shepperd's multiple of the quaternion (:func:`shepperd_quaternion`) and
+    :func:`quaternion_log`, which is scale invariant (see the module docstring for the
+    accuracy and the policy at θ = π). A matrix that is not exactly orthogonal is treated
+    through its quaternion (the best-conditioned candidate).
     """
-    return quaternion_log(matrix_to_quaternion(r))
+    return quaternion_log(shepperd_quaternion(r))
 
 
 # --- quaternions: the formulas on columns (tuples of arrays), and array wrappers ---------------
@@ -292,13 +294,22 @@ def quaternion_to_matrix(q: Array) -> Array:
 def matrix_to_quaternion(r: Array) -> Array:
     """(..., 3, 3) rotation matrix -> (..., 4) unit quaternion (w, x, y, z) with w ≥ 0.
 
-    Shepperd's method in Markley's form (branchless): the four vectors 4 qᵢ q (i = w, x, y, z)
-    are built from sums and differences of entries of r; the one with the largest diagonal
-    entry 4 qᵢ² ≥ 1 is selected with ``argmax`` and normalized, so the normalization never
-    divides by less than 2 and the gradient is finite everywhere (also at the identity and at
-    angle π). For a matrix that is not exactly orthogonal the result is still a unit
-    quaternion (a nearby rotation).
+    Shepperd's method in Markley's form (:func:`shepperd_quaternion`), normalized: the
+    normalization never divides by less than 2, so the gradient is finite everywhere (also at
+    the identity and at angle π). For a matrix that is not exactly orthogonal the result is
+    still a unit quaternion (a nearby rotation).
     """
+    q = safe_normalize(shepperd_quaternion(r))
+    return jnp.where(q[..., :1] < 0, -q, q)
+
+
+def shepperd_quaternion(r: Array) -> Array:
+    """(..., 3, 3) rotation matrix -> (..., 4): a multiple 4 qᵢ q of its quaternion q, of norm
+    4|qᵢ| ∈ [2, 4] (Shepperd's method in Markley's form, branchless): the four vectors 4 qᵢ q
+    (i = w, x, y, z) are built from sums and differences of entries of r, and the one with
+    the largest diagonal entry 4 qᵢ² ≥ 1 is selected (the first on ties). The logarithm is
+    scale invariant (:func:`qlog_columns`), so :func:`so3_log` takes it unnormalized: no
+    square root and no division."""
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = unstack_matrix(r)
     tr = r00 + r11 + r22
     candidates = jnp.stack(
@@ -310,11 +321,9 @@ def matrix_to_quaternion(r: Array) -> Array:
         ],
         axis=-2,
     )
-    # The largest diagonal entry 4 q_i² picks the row (the first one on ties).
     d = (1.0 + tr, 1.0 + r00 - r11 - r22, 1.0 - r00 + r11 - r22, 1.0 - r00 - r11 + r22)
     choice = jnp.stack(first_largest(d), axis=-1).astype(r.dtype)
-    q = safe_normalize(jnp.sum(choice[..., :, None] * candidates, axis=-2))
-    return jnp.where(q[..., :1] < 0, -q, q)
+    return jnp.sum(choice[..., :, None] * candidates, axis=-2)
 
 
 # --- the manifold -----------------------------------------------------------------------------
