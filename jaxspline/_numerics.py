@@ -434,7 +434,8 @@ def atan2_sqrt_ratio(y2, x):
     """
     narrow = y2 < x * x
     x_safe = jnp.where(narrow, x, 1.0)
-    u = jnp.where(narrow, y2 / (x_safe * x_safe), 0.0)
+    inv_x = 1.0 / x_safe
+    u = jnp.where(narrow, y2 * inv_x * inv_x, 0.0)
     tiny = narrow & (u < eps_sq(u, "cancel"))
     degenerate = ~narrow & (y2 <= 0)
     plain = tiny | degenerate
@@ -447,7 +448,7 @@ def atan2_sqrt_ratio(y2, x):
     at = _atan_sorted(jnp.where(swap, x_gen, root), jnp.where(swap, root, x_gen))
     general = jnp.where(swap, 0.5 * jnp.pi - at, at) / root
     return jnp.where(
-        tiny, _series(tiny, u, _ATAN_SERIES) / x_safe, jnp.where(degenerate, 0.0, general)
+        tiny, _series(tiny, u, _ATAN_SERIES) * inv_x, jnp.where(degenerate, 0.0, general)
     )
 
 
