@@ -398,9 +398,8 @@ _HALF_COT_SERIES = (
 )
 
 
-# The first and third below use the sincos of θ/2 (``cos_sinc_sqrt(0.25 * x2)``, as in the
-# unit quaternion of a rotation), which XLA's common-subexpression elimination merges with
-# the quaternion's.
+# The two SE(3) coefficients below take the sines and cosines their formulas have already
+# (Rodrigues' sin θ/θ; the quaternion log's ratio), so they need no sincos of their own.
 def x_minus_sin_over_cube(x2, sinc):
     """(θ − sin θ) / θ³ (the Ω² coefficient of the SE(3) V matrix) from x = θ² ≥ 0 and
     ``sinc`` = sin θ / θ, which Rodrigues' formula has already (no sincos of its own):
