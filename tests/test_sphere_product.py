@@ -97,6 +97,28 @@ def test_geodesic_matches_eq30_and_scipy():
         )
 
 
+def test_blend_is_the_geodesic_of_unit_points():
+    """Sphere.blend (the two-step engine's geodesic, which skips normalising p and q) equals
+    geodesic on unit points, near-antipodal and antipodal ones included, and in a product;
+    off the sphere only geodesic normalises (its documented promise)."""
+    p, v = _generic_pairs(seed=11, max_angle=3.1)
+    q = jax.vmap(S2.exp)(p, v)
+    q = q.at[0].set(-p[0])  # the cut locus
+    ws = jnp.array([0.0, 0.3, 0.5, 1.0, 1.4])
+    both = lambda f: jax.vmap(lambda a, b: jax.vmap(lambda w: f(a, b, w))(ws))(p, q)  # noqa: E731
+    np.testing.assert_allclose(both(S2.blend), both(S2.geodesic), rtol=0, atol=1e-15)
+    prod = Product(Sphere(2), Euclidean(3))
+    x = jnp.ones((p.shape[0], 3))
+    np.testing.assert_allclose(
+        jax.vmap(lambda a, b: prod.blend((a, x[0]), (b, 2 * x[0]), 0.3)[0])(p, q),
+        jax.vmap(lambda a, b: S2.geodesic(a, b, 0.3))(p, q),
+        rtol=0,
+        atol=1e-15,
+    )
+    off = jax.vmap(lambda a, b: S2.geodesic(2.0 * a, 0.5 * b, 0.3))(p, q)
+    np.testing.assert_allclose(off, jax.vmap(lambda a, b: S2.geodesic(a, b, 0.3))(p, q), atol=1e-15)
+
+
 def test_check_grads_generic():
     """check_grads (order 1, fwd and rev; f64 default tolerances) at generic points and at the
     removable singularities v = 0 and p = q, where the maps are smooth."""

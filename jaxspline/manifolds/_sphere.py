@@ -323,13 +323,11 @@ class Sphere(Manifold):
 
     def geodesic(self, p, q, w):
         """Slerp, eq. (30) (:meth:`geodesic_columns`); p, q: (d+1,); w: scalar."""
-        w = jnp.asarray(w, dtype=jnp.result_type(p, w))
-        return jnp.stack(self.geodesic_columns(unstack(p), unstack(q), w), axis=-1)
+        return _one_point(self.geodesic_columns, p, q, w)
 
     def blend(self, p, q, w):
         """:meth:`blend_columns` for one point."""
-        w = jnp.asarray(w, dtype=jnp.result_type(p, w))
-        return jnp.stack(self.blend_columns(unstack(p), unstack(q), w), axis=-1)
+        return _one_point(self.blend_columns, p, q, w)
 
     def to_ambient(self, p, v):
         """Tangents are already ambient vectors: returns v."""
@@ -366,6 +364,13 @@ class Sphere(Manifold):
     def project_tangent(self, p, v):
         """``v − ⟨v, p⟩ p`` (tangent coordinates are ambient: :meth:`project`)."""
         return self.project(p, v)
+
+
+def _one_point(columns, p, q, w):
+    """A two-point formula on columns (``geodesic_columns``, ``blend_columns``) for one pair
+    p, q (d+1,) and a scalar w."""
+    w = jnp.asarray(w, dtype=jnp.result_type(p, w))
+    return jnp.stack(columns(unstack(p), unstack(q), w), axis=-1)
 
 
 def _dot(a: tuple, b: tuple):
