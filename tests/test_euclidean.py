@@ -1,5 +1,6 @@
 """Two-step splines in R^d (Section 3, Theorem 3.1). float64 unless stated; tolerances inline."""
 
+import functools
 import math
 
 import chex
@@ -34,6 +35,14 @@ def rel_err(a, b):
 SPREADS = [(1e-2, 1e-1), (0.3, 2.0), (10.0, 100.0)]  # knot spacings: short, unit, long
 
 
+@functools.partial(jax.jit, static_argnums=2)
+def derivatives(s, t, orders):
+    """``[s.derivative(t, j) for j in orders]`` as one compiled program: the public method,
+    inlined once per (spline shape, query shape, orders) instead of one program per order
+    (a test module that loops over orders otherwise compiles hundreds of small programs)."""
+    return [s.derivative(t, j) for j in orders]
+
+
 def knot_rel_err(got, want):
     """Per knot: max |got − want| / max(1, max |want|) (a row per knot), then the worst knot."""
     got, want = np.asarray(got), np.asarray(want)
@@ -51,19 +60,26 @@ def test_theorem_3_1_interpolation_and_vanishing_derivatives(d, k, m, spread):
     times, points, derivs = random_frames(d * 10 + k * 3 + m, 6, d, k, spread)
     s = js.interpolate(times, points, *derivs, m=m)
     frames = [points, *derivs]
-    for j in range(m + 1):
-        got = s.derivative(times, order=j)
-        want = frames[j] if j <= k else np.zeros_like(points)
-        assert knot_rel_err(got, want) <= 1e-12, j
-        # from the left: segment i−1 at τ = 1 (a one-segment spline is that segment)
-        for i in (1, len(times) - 1):
-            seg = js.interpolate(
+    orders = tuple(range(m + 1))
+    # from the left: segment i−1 at τ = 1 (a one-segment spline is that segment)
+    left = {
+        i: derivatives(
+            js.interpolate(
                 times[i - 1 : i + 1],
                 points[i - 1 : i + 1],
                 *[dd[i - 1 : i + 1] for dd in derivs],
                 m=m,
-            )
-            assert knot_rel_err(seg.derivative(times[i], j), want[i]) <= 1e-12, (i, j)
+            ),
+            times[i],
+            orders,
+        )
+        for i in (1, len(times) - 1)
+    }
+    for j, got in zip(orders, derivatives(s, times, orders), strict=True):
+        want = frames[j] if j <= k else np.zeros_like(points)
+        assert knot_rel_err(got, want) <= 1e-12, j
+        for i, got_left in left.items():
+            assert knot_rel_err(got_left[j], want[i]) <= 1e-12, (i, j)
 
 
 @pytest.mark.parametrize("d,k,m", CASES)
@@ -82,21 +98,24 @@ def test_eq_11_and_one_sided_limits(d, k, m):
         t_i = times[i]
         mid = 0.5 * (times[i - 1] + t_i)  # the one-segment spline is the full spline's segment
         np.testing.assert_array_equal(left.derivative(mid, 2), s.derivative(mid, 2))
+        orders = tuple(range(m + 2))
+        at_left, at_right = derivatives(left, t_i, orders), derivatives(right, t_i, orders)
+        at_s = derivatives(s, t_i, orders)
         for j in range(m + 1):  # C^m: one-sided limits agree up to order m
-            assert rel_err(left.derivative(t_i, j), s.derivative(t_i, j)) < 1e-12
-            assert rel_err(right.derivative(t_i, j), s.derivative(t_i, j)) < 1e-12
+            assert rel_err(at_left[j], at_s[j]) < 1e-12
+            assert rel_err(at_right[j], at_s[j]) < 1e-12
         # eq. (11) at tau = 0 of segment i: s^(m+1) = gamma m! (r(0) - l(0)) / h^(m+1)
         h = times[i + 1] - times[i]
         l0, r0 = right.components(t_i)
         want0 = gamma_m * (r0 - l0) / h ** (m + 1)
-        assert rel_err(right.derivative(t_i, m + 1), want0) < 1e-10
+        assert rel_err(at_right[m + 1], want0) < 1e-10
         # and at tau = 1 of segment i-1: (-1)^m gamma m! (r(1) - l(1)) / h^(m+1).
         # (The paper prints -gamma m!, which is the odd-m case of Lemma 3.2 (5).)
         hl = times[i] - times[i - 1]
         l1, r1 = left.components(t_i)
         want1 = (-1) ** m * gamma_m * (r1 - l1) / hl ** (m + 1)
-        assert rel_err(left.derivative(t_i, m + 1), want1) < 1e-10
-        jumps.append(np.max(np.abs(left.derivative(t_i, m + 1) - right.derivative(t_i, m + 1))))
+        assert rel_err(at_left[m + 1], want1) < 1e-10
+        jumps.append(np.max(np.abs(at_left[m + 1] - at_right[m + 1])))
     assert max(jumps) > 1e-3  # the (m+1)-th derivative is in general discontinuous
 
 
@@ -109,9 +128,9 @@ def test_same_knot_derivatives_as_scipy_bpoly(d, k, m):
         frame = [points[i]] + [dd[i] for dd in derivs] + [np.zeros(d)] * (m - k)
         ys.append(np.stack(frame))
     bp = BPoly.from_derivatives(times, ys)
-    for j in range(m + 1):
+    for j, got in enumerate(derivatives(s, times, tuple(range(m + 1)))):
         ref = bp.derivative(j)(times) if j else bp(times)
-        assert rel_err(s.derivative(times, j), ref) < 1e-9, j
+        assert rel_err(got, ref) < 1e-9, j
 
 
 @pytest.mark.parametrize("d,k,m", CASES[:3])
@@ -119,17 +138,18 @@ def test_exact_derivative_matches_jacfwd_and_ppoly(d, k, m):
     times, points, derivs = random_frames(3, 4, d, k)
     s = js.interpolate(times, points, *derivs, m=m)
     tq = jnp.linspace(times[0] - 0.5, times[-1] + 0.5, 23)
+    got = derivatives(s, tq, tuple(range(max(4, m + 2))))
     f = lambda t: s(t)  # noqa: E731
     for j in range(1, 4):
         f = (lambda g: jax.jacfwd(g))(f)
         ad = jax.vmap(f)(tq)
-        assert rel_err(s.derivative(tq, j), ad) < 1e-10
+        assert rel_err(got[j], ad) < 1e-10
     pp = s.to_ppoly()
     coeffs = s.segment_coefficients()
     assert coeffs.shape == (3, 2 * m + k + 2, d)  # degree 2m + k + 1 (Remark 3.2)
     for j in range(m + 2):
         ref = pp.derivative(j)(np.asarray(tq)) if j else pp(np.asarray(tq))
-        assert rel_err(s.derivative(tq, j), ref) < 1e-9, j
+        assert rel_err(got[j], ref) < 1e-9, j
 
 
 def test_query_shapes_and_extrapolation_policies():
@@ -310,8 +330,8 @@ def test_property_interpolation_conditions(seed, n, d, k, extra, spread):
     times, points, derivs = random_frames(seed, n, d, k, spread)
     orders = np.random.default_rng(seed).integers(0, k + 1, n)
     s = js.interpolate(times, points, *derivs, m=m, orders=orders)
-    for j in range(m + 1):
-        got = np.asarray(s.derivative(times, j))
+    for j, got in enumerate(derivatives(s, times, tuple(range(m + 1)))):
+        got = np.asarray(got)
         want = (
             points
             if j == 0
