@@ -34,8 +34,13 @@ from hypothesis import HealthCheck, settings  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 
-#: XLA programs that compile for longer than this (seconds) go into the session's cache.
-_CACHE_MIN_COMPILE_S = "0.2"
+#: XLA programs that compile for longer than this (seconds) go into the session's cache: all
+#: of them. Most of the suite's ~15000 compilations are small (11000 of them 10–50 ms: eager
+#: operations and the library's small programs), and the two workers, the notebook kernels
+#: and the command-line subprocesses compile many of the same ones. Measured on the 2-core
+#: CPU, idle, the full suite (-n 2), 2026-12-23: 1087 and 1127 s with 0.2 s here, 1023 s
+#: with 0.
+_CACHE_MIN_COMPILE_S = "0"
 
 
 def pytest_configure(config):
