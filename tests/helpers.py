@@ -6,6 +6,8 @@ casts it; tolerances are stated by the callers.
 
 from __future__ import annotations
 
+import functools
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -29,6 +31,14 @@ MANIFOLDS = {
     "SO3xR3": Product(SO3(), Euclidean(3)),
     "S2xR3": Product(Sphere(2), Euclidean(3)),
 }
+
+
+@functools.partial(jax.jit, static_argnums=2)
+def derivatives(s, t, orders):
+    """``[s.derivative(t, j) for j in orders]`` as one compiled program: the public method,
+    inlined once per (spline shape, query shape, orders) instead of one program per order
+    (a test that loops over orders otherwise compiles one program for each)."""
+    return [s.derivative(t, j) for j in orders]
 
 
 def knot_times(rng, n, lo=0.3, hi=2.0):

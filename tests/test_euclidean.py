@@ -1,6 +1,5 @@
 """Two-step splines in R^d (Section 3, Theorem 3.1). float64 unless stated; tolerances inline."""
 
-import functools
 import math
 
 import chex
@@ -8,6 +7,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import derivatives
 from hypothesis import example, given
 from hypothesis import strategies as st
 from jax.experimental import checkify
@@ -33,14 +33,6 @@ def rel_err(a, b):
 
 
 SPREADS = [(1e-2, 1e-1), (0.3, 2.0), (10.0, 100.0)]  # knot spacings: short, unit, long
-
-
-@functools.partial(jax.jit, static_argnums=2)
-def derivatives(s, t, orders):
-    """``[s.derivative(t, j) for j in orders]`` as one compiled program: the public method,
-    inlined once per (spline shape, query shape, orders) instead of one program per order
-    (a test module that loops over orders otherwise compiles hundreds of small programs)."""
-    return [s.derivative(t, j) for j in orders]
 
 
 def knot_rel_err(got, want):
