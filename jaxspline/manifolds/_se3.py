@@ -51,6 +51,7 @@ from ._lie import MatrixLieGroup, matmul, nearest_rotation, rotation_error
 from ._so3 import (
     _skew_vee3,
     cross_columns,
+    half_angle,
     hat3,
     hat_quadratic,
     matrix_to_quaternion,
@@ -85,12 +86,13 @@ def se3_exp_columns(xi: tuple) -> tuple:
     sin θ/θ, from which b needs no sincos of its own)."""
     omega, v = xi[:3], xi[3:]
     t2 = norm_sq_columns(omega)
-    sinc, a = rodrigues_coefficients(t2)
+    half = half_angle(t2)  # q's and V's one sincos
+    sinc, a = rodrigues_coefficients(t2, half)
     b = x_minus_sin_over_cube(t2, sinc)
     c = cross_columns(omega, v)
     d = cross_columns(omega, c)
     t = tuple(vi + a * ci + b * di for vi, ci, di in zip(v, c, d, strict=True))
-    return qexp_columns(omega), t
+    return qexp_columns(omega, half), t
 
 
 def se3_log_columns(g: tuple) -> tuple:

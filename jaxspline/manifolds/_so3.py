@@ -50,6 +50,7 @@ __all__ = [
     "hat3",
     "vee3",
     "hat_quadratic",
+    "half_angle",
     "rodrigues_coefficients",
     "so3_exp",
     "so3_log",
@@ -108,11 +109,20 @@ def _skew_vee3(a: Array) -> Array:
 
 
 # --- rotation matrices ------------------------------------------------------------------------
-def rodrigues_coefficients(t2):
+def half_angle(t2):
+    """(cos(θ/2), sinc(θ/2)) as functions of θ² = ``t2`` (one ``cos_sinc_sqrt``): what the
+    unit quaternion of a rotation vector (:func:`qexp_columns`) and Rodrigues' coefficients
+    (:func:`rodrigues_coefficients`) are made of, so that a formula that needs both (SE(3)'s
+    exp) computes it once."""
+    return cos_sinc_sqrt(0.25 * t2)
+
+
+def rodrigues_coefficients(t2, half=None):
     """(sin θ/θ, (1 − cos θ)/θ²) as functions of θ² = ``t2``, from one sincos of the half
     angle: sin θ/θ = sinc(θ/2) cos(θ/2) and (1 − cos θ)/θ² = ½ sinc²(θ/2) (no cancellation;
-    exact derivatives of every order at θ = 0)."""
-    cos_half, sinc_half = cos_sinc_sqrt(0.25 * t2)
+    exact derivatives of every order at θ = 0). ``half``: :func:`half_angle` of ``t2`` where
+    the caller has it already."""
+    cos_half, sinc_half = half_angle(t2) if half is None else half
     return sinc_half * cos_half, 0.5 * sinc_half * sinc_half
 
 
@@ -186,11 +196,12 @@ def qconj_columns(q: tuple) -> tuple:
     return (w, -x, -y, -z)
 
 
-def qexp_columns(omega: tuple) -> tuple:
+def qexp_columns(omega: tuple, half=None) -> tuple:
     """Columns (ω₁, ω₂, ω₃) -> the unit quaternion (cos(θ/2), sin(θ/2) ω/θ), θ = ‖ω‖, both
-    parts functions of θ² (exact derivatives of every order at ω = 0)."""
+    parts functions of θ² (exact derivatives of every order at ω = 0). ``half``:
+    :func:`half_angle` of θ² where the caller has it already."""
     o1, o2, o3 = omega
-    cos, sinc = cos_sinc_sqrt(0.25 * norm_sq_columns(omega))
+    cos, sinc = half_angle(norm_sq_columns(omega)) if half is None else half
     s = 0.5 * sinc
     return (cos, s * o1, s * o2, s * o3)
 
