@@ -83,7 +83,8 @@ def se3_exp_columns(xi: tuple) -> tuple:
     """Twist columns (ω₁, ω₂, ω₃, v₁, v₂, v₃) -> pose columns (q, t) of exp(hat(ξ)):
     q = qexp(ω) and t = V v = v + a (ω × v) + b (ω × (ω × v)), a = (1 − cos θ)/θ²,
     b = (θ − sin θ)/θ³ (functions of θ²: :func:`~._so3.rodrigues_coefficients` gives a and
-    sin θ/θ, from which b needs no sincos of its own)."""
+    sin θ/θ, from which b needs no sincos of its own; q and those coefficients share one
+    half-angle sincos, :func:`~._so3.half_angle`)."""
     omega, v = xi[:3], xi[3:]
     t2 = norm_sq_columns(omega)
     half = half_angle(t2)  # q's and V's one sincos
