@@ -35,10 +35,12 @@ MANIFOLDS = {
 
 @functools.partial(jax.jit, static_argnums=2)
 def derivatives(s, t, orders):
-    """``[s.derivative(t, j) for j in orders]`` as one compiled program: the public method,
-    inlined once per (spline shape, query shape, orders) instead of one program per order
-    (a test that loops over orders otherwise compiles one program for each)."""
-    return [s.derivative(t, j) for j in orders]
+    """``[s.derivative(t, order=j) for j in orders]`` as one compiled program: the public
+    method, inlined once per (spline shape, query shape, orders) instead of one program per
+    order (order 0 is ``s(t)``: both run the same evaluation). It shortens R^d tests, whose
+    programs are small; on manifolds one program for orders 1..m compiles about as long as m
+    of them."""
+    return [s.derivative(t, order=j) for j in orders]
 
 
 def knot_times(rng, n, lo=0.3, hi=2.0):

@@ -9,13 +9,11 @@
   curve (1e-12); ``fit(..., periodic=True)`` is closed and averages the noise.
 """
 
-import functools
-
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import MANIFOLDS, random_frames
+from helpers import MANIFOLDS, derivatives, random_frames
 
 import jaxspline as js
 
@@ -24,9 +22,9 @@ jax.config.update("jax_enable_x64", True)
 M = 3
 
 
-@functools.partial(jax.jit, static_argnums=2)
 def _jets(s, t, m):
-    return [s(t)] + [s.derivative(t, j) for j in range(1, m + 1)]
+    """[s(t), s'(t), ..., s^(m)(t)] in one program."""
+    return derivatives(s, t, tuple(range(m + 1)))
 
 
 def _closed(man, seed=4):
